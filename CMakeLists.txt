@@ -1,0 +1,44 @@
+cmake_minimum_required(VERSION 3.25)
+project(capstack VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+option(CAPSTACK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(CAPSTACK_WERROR "Treat warnings as errors" ON)
+option(CAPSTACK_BUILD_TESTS "Build the tests" ON)
+option(CAPSTACK_BUILD_BENCHMARKS "Build the benchmarks" ON)
+
+# Warnings for our own targets only (third-party headers are included as SYSTEM).
+add_library(capstack_warnings INTERFACE)
+target_compile_options(capstack_warnings INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-style-cast -Wcast-align
+  -Woverloaded-virtual -Wconversion -Wno-sign-conversion -Wnull-dereference -Wdouble-promotion
+  -Wformat=2 -Wimplicit-fallthrough
+  $<$<BOOL:${CAPSTACK_WERROR}>:-Werror>)
+
+if(CAPSTACK_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(fcl REQUIRED)
+find_package(urdfdom REQUIRED)
+find_package(tinyxml2 REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(Threads REQUIRED)
+
+add_subdirectory(core)
+# add_subdirectory(apps)  (enabled once the demo program lands)
+
+if(CAPSTACK_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(CAPSTACK_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

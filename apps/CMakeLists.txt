@@ -1,0 +1,2 @@
+add_executable(capstack-demo demo_main.cpp)
+target_link_libraries(capstack-demo PRIVATE capstack_core capstack_warnings)
