@@ -8,7 +8,7 @@ foreach(src ${CAPSTACK_UNIT_TESTS})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support ${orocos_kdl_INCLUDE_DIRS})
-  target_link_libraries(${name} PRIVATE capstack_core capstack_warnings GTest::gtest_main GTest::gmock
+  target_link_libraries(${name} PRIVATE capstack_core capstack_warnings GTest::gtest_main GTest::gmock urdfdom::urdfdom_model
     fcl ${orocos_kdl_LIBRARIES} nlohmann_json::nlohmann_json)
   target_compile_definitions(${name} PRIVATE
     CAPSTACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
