@@ -33,7 +33,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
 
 add_subdirectory(core)
-# add_subdirectory(apps)  (enabled once the demo program lands)
+add_subdirectory(apps)
 
 if(CAPSTACK_BUILD_TESTS)
   enable_testing()

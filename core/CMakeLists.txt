@@ -3,5 +3,5 @@ file(GLOB_RECURSE CAPSTACK_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE
 add_library(capstack_core STATIC ${CAPSTACK_CORE_SOURCES})
 target_include_directories(capstack_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(capstack_core
-  PUBLIC Eigen3::Eigen
-  PRIVATE capstack_warnings fcl urdfdom::urdfdom_model tinyxml2::tinyxml2 nlohmann_json::nlohmann_json)
+  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
+  PRIVATE capstack_warnings fcl urdfdom::urdfdom_model tinyxml2::tinyxml2)

@@ -1,0 +1,53 @@
+#pragma once
+// Tasks in joint space.
+//
+// JointLimitTask (thesis eq. 5.4 and 5.5): one double bound per joint,
+//   max((q_min − q)/(k Δt), −q̇_max) ≤ q̇ ≤ min((q_max − q)/(k Δt), q̇_max)
+// with k ≥ 1 in the denominator (k = 1 may reach a limit in one tick; larger k approaches it
+// more slowly). Outside the limits the bounds point back inside. Joints without finite limits are
+// only velocity-clamped.
+//
+// PostureTask (thesis eq. 5.6, the lowest level): W q̇ = W k (q_ref − q) with diagonal weights W;
+// with k = 0 it is the thesis's joint weighting W q̇ = 0, minimising weighted joint speed.
+
+#include "capstack/tasks/task.hpp"
+
+namespace capstack::tasks {
+
+class JointLimitTask final : public Task {
+ public:
+  // velocity_scale scales the URDF velocity limits (0 < s ≤ 1), e.g. for a slower demo.
+  explicit JointLimitTask(std::string name, const model::RobotModel& model, double velocity_scale = 1.0);
+  const char* kind() const override { return "joint_limits"; }
+  int maxRows() const override { return static_cast<int>(lower_.size()); }
+  void prepare(TaskContext& ctx) override;
+  int addRows(TaskContext& ctx, solver::Level& level) override;
+  bool setVelocityScale(double s);  // false unless 0 < s ≤ 1
+  double velocityScale() const { return velocity_scale_; }
+
+ private:
+  Eigen::VectorXd lower_, upper_;
+  double velocity_scale_ = 1.0;
+};
+
+class PostureTask final : public Task {
+ public:
+  // Weights default to 1, the reference to the model's neutral configuration, k to 0.
+  PostureTask(std::string name, const model::RobotModel& model);
+  const char* kind() const override { return "posture"; }
+  int maxRows() const override { return static_cast<int>(weights_.size()); }
+  void prepare(TaskContext& ctx) override;
+  int addRows(TaskContext& ctx, solver::Level& level) override;
+
+  // Return false (and change nothing) on a size mismatch, non-finite values or negative weights.
+  bool setWeights(const Eigen::VectorXd& w);
+  bool setReference(const Eigen::VectorXd& q_ref);
+  const Eigen::VectorXd& weights() const { return weights_; }
+  const Eigen::VectorXd& reference() const { return q_ref_; }
+
+ private:
+  Eigen::VectorXd weights_, q_ref_;
+  Eigen::RowVectorXd row_;
+};
+
+}  // namespace capstack::tasks

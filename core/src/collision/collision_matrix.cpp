@@ -1,0 +1,220 @@
+#include "capstack/collision/collision_matrix.hpp"
+
+#include "capstack/geometry/shape_distance.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+namespace capstack::collision {
+namespace {
+
+bool validParams(const PairParams& p) {
+  return std::isfinite(p.d_s) && std::isfinite(p.d_i) && std::isfinite(p.epsilon) && p.d_i > p.d_s && p.epsilon > 0.0;
+}
+
+// Rigid body of every link: links joined only through fixed joints share one.
+std::vector<int> rigidBodies(const model::RobotModel& m) {
+  std::vector<int> body(m.links.size(), 0);
+  for (std::size_t li = 1; li < m.links.size(); ++li) {
+    const model::Joint& j = m.joints[static_cast<std::size_t>(m.links[li].parent_joint)];
+    body[li] = j.type == model::JointType::Fixed ? body[static_cast<std::size_t>(j.parent_link)] : static_cast<int>(li);
+  }
+  return body;
+}
+
+// Parent body of each body (-1 for the root body), across exactly one movable joint.
+int parentBody(const model::RobotModel& m, const std::vector<int>& body, int b) {
+  const int pj = m.links[static_cast<std::size_t>(b)].parent_joint;
+  if (pj < 0) return -1;
+  return body[static_cast<std::size_t>(m.joints[static_cast<std::size_t>(pj)].parent_link)];
+}
+
+double boundingRadius(const geometry::Shape& s) {
+  if (const auto* sp = std::get_if<geometry::Sphere>(&s)) return sp->radius;
+  if (const auto* c = std::get_if<geometry::Capsule>(&s)) return c->radius + 0.5 * c->length;
+  return 0.5 * std::get<geometry::Box>(s).size.norm();
+}
+
+bool validShape(const geometry::Shape& s) {
+  if (const auto* sp = std::get_if<geometry::Sphere>(&s)) return std::isfinite(sp->radius) && sp->radius >= 0.0;
+  if (const auto* c = std::get_if<geometry::Capsule>(&s))
+    return std::isfinite(c->radius) && std::isfinite(c->length) && c->radius >= 0.0 && c->length >= 0.0;
+  const auto& b = std::get<geometry::Box>(s);
+  return b.size.allFinite() && (b.size.array() >= 0.0).all();
+}
+
+}  // namespace
+
+CollisionMatrix::CollisionMatrix(const model::RobotModel& model, CollisionSetup setup)
+    : capsules_(std::move(setup.capsules)) {
+  if (!validParams(setup.self_defaults) || !validParams(setup.object_defaults))
+    throw model::ModelError("collision defaults need d_i > d_s and epsilon > 0");
+  if (setup.object_capacity < 0) throw model::ModelError("object_capacity must be >= 0");
+  const std::vector<int> body = rigidBodies(model);
+  std::set<std::pair<int, int>> disabled;
+  for (const LinkPair& lp : setup.disabled) {
+    const int l1 = model.linkIndex(lp.link1), l2 = model.linkIndex(lp.link2);
+    if (l1 < 0 || l2 < 0)
+      throw model::ModelError("disabled collision pair names unknown link '" + (l1 < 0 ? lp.link1 : lp.link2) + "'");
+    disabled.insert({std::min(l1, l2), std::max(l1, l2)});
+  }
+  const int n = static_cast<int>(capsules_.size());
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j) {
+      const int la = capsules_[static_cast<std::size_t>(i)].link, lb = capsules_[static_cast<std::size_t>(j)].link;
+      const int ba = body[static_cast<std::size_t>(la)], bb = body[static_cast<std::size_t>(lb)];
+      if (ba == bb || parentBody(model, body, ba) == bb || parentBody(model, body, bb) == ba) continue;
+      if (disabled.count({std::min(la, lb), std::max(la, lb)}) != 0) continue;
+      pairs_.push_back({capsules_[static_cast<std::size_t>(i)].name + "|" + capsules_[static_cast<std::size_t>(j)].name, i, j, -1});
+      params_.push_back(setup.self_defaults);
+    }
+  self_pairs_ = static_cast<int>(pairs_.size());
+  objects_.resize(static_cast<std::size_t>(setup.object_capacity));
+  for (int o = 0; o < setup.object_capacity; ++o)
+    for (int i = 0; i < n; ++i) {
+      pairs_.push_back({capsules_[static_cast<std::size_t>(i)].name + "|object:" + std::to_string(o), i, -1, o});
+      params_.push_back(setup.object_defaults);
+    }
+  results_.resize(pairs_.size());
+  stamp_.assign(pairs_.size(), 0);
+  has_normal_.assign(pairs_.size(), 0);
+  p0_W_.resize(capsules_.size());
+  p1_W_.resize(capsules_.size());
+  centre_W_.resize(capsules_.size());
+  bound_radius_.resize(capsules_.size());
+  for (std::size_t c = 0; c < capsules_.size(); ++c)
+    bound_radius_[c] = 0.5 * (capsules_[c].b_L - capsules_[c].a_L).norm() + capsules_[c].radius;
+  object_bound_radius_.assign(objects_.size(), 0.0);
+}
+
+int CollisionMatrix::findCapsule(const std::string& name) const {
+  for (std::size_t c = 0; c < capsules_.size(); ++c)
+    if (capsules_[c].name == name) return static_cast<int>(c);
+  return -1;
+}
+
+int CollisionMatrix::findObject(const std::string& name) const {
+  for (std::size_t o = 0; o < objects_.size(); ++o)
+    if (objects_[o].active && objects_[o].name == name) return static_cast<int>(o);
+  return -1;
+}
+
+int CollisionMatrix::findPair(const std::string& first, const std::string& second) const {
+  const int a = findCapsule(first);
+  int b = findCapsule(second);
+  if (a < 0) {
+    if (b < 0) return -1;
+    return findPair(second, first);
+  }
+  if (b < 0) {
+    const int o = findObject(second);
+    if (o < 0) return -1;
+    return self_pairs_ + o * static_cast<int>(capsules_.size()) + a;
+  }
+  const int lo = std::min(a, b), hi = std::max(a, b);
+  for (int k = 0; k < self_pairs_; ++k)
+    if (pairs_[static_cast<std::size_t>(k)].a == lo && pairs_[static_cast<std::size_t>(k)].b == hi) return k;
+  return -1;
+}
+
+bool CollisionMatrix::setParams(int pair, const PairParams& p) {
+  if (pair < 0 || pair >= pairCount() || !validParams(p)) return false;
+  params_[static_cast<std::size_t>(pair)] = p;
+  stamp_[static_cast<std::size_t>(pair)] = 0;  // the cull radius may have changed
+  return true;
+}
+
+int CollisionMatrix::setObject(const std::string& name, const geometry::Shape& shape,
+                               const Eigen::Isometry3d& X_WO, const Eigen::Vector3d& v_WO) {
+  if (!validShape(shape) || !X_WO.matrix().allFinite() || !v_WO.allFinite()) return -1;
+  int slot = findObject(name);
+  if (slot < 0)
+    for (std::size_t o = 0; o < objects_.size() && slot < 0; ++o)
+      if (!objects_[o].active) slot = static_cast<int>(o);
+  if (slot < 0) return -1;
+  Object& obj = objects_[static_cast<std::size_t>(slot)];
+  const bool renamed = !obj.active || obj.name != name;
+  if (obj.name != name) obj.name = name;
+  obj.shape = shape;
+  obj.X_WO = X_WO;
+  obj.v_WO = v_WO;
+  obj.active = true;
+  object_bound_radius_[static_cast<std::size_t>(slot)] = boundingRadius(shape);
+  for (std::size_t c = 0; c < capsules_.size(); ++c) {
+    const std::size_t k = static_cast<std::size_t>(self_pairs_) + static_cast<std::size_t>(slot) * capsules_.size() + c;
+    stamp_[k] = 0;
+    if (renamed) has_normal_[k] = 0;
+  }
+  return slot;
+}
+
+bool CollisionMatrix::removeObject(const std::string& name) {
+  const int slot = findObject(name);
+  if (slot < 0) return false;
+  objects_[static_cast<std::size_t>(slot)].active = false;
+  return true;
+}
+
+bool CollisionMatrix::isLive(int pair) const {
+  const Pair& p = pairs_[static_cast<std::size_t>(pair)];
+  return params_[static_cast<std::size_t>(pair)].enabled && (!p.isObjectPair() || objects_[static_cast<std::size_t>(p.object)].active);
+}
+
+void CollisionMatrix::update(const kinematics::KinematicsData& kin) {
+  ++tick_;
+  tick_counters_ = {};
+  for (PairResult& r : results_) r.evaluated = false;
+  for (std::size_t c = 0; c < capsules_.size(); ++c) {
+    const Eigen::Isometry3d& X = kin.X_WL[static_cast<std::size_t>(capsules_[c].link)];
+    p0_W_[c] = X * capsules_[c].a_L;
+    p1_W_[c] = X * capsules_[c].b_L;
+    centre_W_[c] = 0.5 * (p0_W_[c] + p1_W_[c]);
+  }
+}
+
+const PairResult& CollisionMatrix::evaluate(int pair) {
+  const std::size_t k = static_cast<std::size_t>(pair);
+  ++tick_counters_.requests;
+  ++total_counters_.requests;
+  PairResult& r = results_[k];
+  if (stamp_[k] == tick_) return r;
+  stamp_[k] = tick_;
+  const Pair& p = pairs_[k];
+  const std::size_t a = static_cast<std::size_t>(p.a);
+  const Eigen::Vector3d hint = has_normal_[k] != 0 ? r.nhat_BA_W : Eigen::Vector3d::Zero();
+  const Eigen::Vector3d centre_B = p.isObjectPair() ? objects_[static_cast<std::size_t>(p.object)].X_WO.translation()
+                                                    : centre_W_[static_cast<std::size_t>(p.b)];
+  const double bound_B = p.isObjectPair() ? object_bound_radius_[static_cast<std::size_t>(p.object)]
+                                          : bound_radius_[static_cast<std::size_t>(p.b)];
+  const double lower_bound = (centre_W_[a] - centre_B).norm() - bound_radius_[a] - bound_B;
+  r.evaluated = true;
+  if (lower_bound > params_[k].d_i) {
+    r.culled = true;
+    r.distance = lower_bound;
+    ++tick_counters_.culled;
+    ++total_counters_.culled;
+    return r;
+  }
+  r.culled = false;
+  ++tick_counters_.evaluated;
+  ++total_counters_.evaluated;
+  const geometry::CapsuleSegment A{p0_W_[a], p1_W_[a], capsules_[a].radius};
+  if (!p.isObjectPair()) {
+    const std::size_t b = static_cast<std::size_t>(p.b);
+    static_cast<geometry::SignedDistancePair&>(r) =
+        geometry::closest_points_capsule_capsule(A, {p0_W_[b], p1_W_[b], capsules_[b].radius}, hint);
+  } else {
+    const Object& obj = objects_[static_cast<std::size_t>(p.object)];
+    static_cast<geometry::SignedDistancePair&>(r) = shape_distance_.compute(A, obj.shape, obj.X_WO, geometry::ShapeDistanceMethod::kPreferAnalytic, hint);
+  }
+  has_normal_[k] = 1;
+  return r;
+}
+
+void CollisionMatrix::evaluateAll() {
+  for (int k = 0; k < pairCount(); ++k)
+    if (isLive(k)) evaluate(k);
+}
+
+}  // namespace capstack::collision

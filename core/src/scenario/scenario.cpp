@@ -1,0 +1,181 @@
+#include "capstack/scenario/scenario.hpp"
+
+#include "capstack/collision/link_capsules.hpp"
+#include "capstack/collision/srdf.hpp"
+#include "capstack/scenario/json_values.hpp"
+#include "capstack/scenario/task_factory.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace capstack::scenario {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+collision::PairParams pairParams(const json& j, collision::PairParams p, const std::string& where) {
+  if (j.is_null()) return p;
+  if (!j.is_object()) throw std::invalid_argument(where + ": expected {d_s, d_i, epsilon}");
+  p.d_s = numberOr(j, "d_s", p.d_s, where);
+  p.d_i = numberOr(j, "d_i", p.d_i, where);
+  p.epsilon = numberOr(j, "epsilon", p.epsilon, where);
+  p.enabled = boolOr(j, "enabled", p.enabled, where);
+  if (p.d_i <= p.d_s) throw std::invalid_argument(where + ": d_i must exceed d_s");
+  if (p.epsilon <= 0.0) throw std::invalid_argument(where + ": epsilon must be > 0");
+  return p;
+}
+
+std::string resolve(const std::string& base_dir, const std::string& rel) {
+  const fs::path p(rel);
+  return p.is_absolute() ? rel : (fs::path(base_dir) / p).lexically_normal().string();
+}
+
+}  // namespace
+
+geometry::Shape parseShape(const json& j, const std::string& where) {
+  const std::string type = string(j, "type", where);
+  if (type == "sphere") {
+    const double r = number(j.value("radius", json()), where + ".radius");
+    if (r <= 0.0) throw std::invalid_argument(where + ".radius: must be > 0");
+    return geometry::Sphere{r};
+  }
+  if (type == "capsule") {
+    const double r = number(j.value("radius", json()), where + ".radius");
+    const double l = number(j.value("length", json()), where + ".length");
+    if (r <= 0.0 || l < 0.0) throw std::invalid_argument(where + ": capsule needs radius > 0 and length >= 0");
+    return geometry::Capsule{r, l};
+  }
+  if (type == "box") {
+    const Eigen::Vector3d size = vec3(j.value("size", json()), where + ".size");
+    if ((size.array() <= 0.0).any()) throw std::invalid_argument(where + ".size: must be > 0");
+    return geometry::Box{size};
+  }
+  throw std::invalid_argument(where + ": unknown shape type '" + type + "' (sphere, box, capsule)");
+}
+
+json shapeToJson(const geometry::Shape& shape) {
+  if (const auto* s = std::get_if<geometry::Sphere>(&shape)) return {{"type", "sphere"}, {"radius", s->radius}};
+  if (const auto* c = std::get_if<geometry::Capsule>(&shape)) return {{"type", "capsule"}, {"radius", c->radius}, {"length", c->length}};
+  return {{"type", "box"}, {"size", toJson(std::get<geometry::Box>(shape).size)}};
+}
+
+void updatePairParams(collision::CollisionMatrix& collisions, int pair, const json& params, const std::string& where) {
+  const collision::PairParams p = pairParams(params, collisions.params(pair), where);
+  if (!collisions.setParams(pair, p)) throw std::invalid_argument(where + ": invalid parameters");
+}
+
+Scenario parseScenario(const json& doc, const std::string& path) {
+  const std::string base = fs::path(path).parent_path().string();
+  auto fail = [&](const std::string& what) -> model::ModelError { return model::ModelError(path + ": " + what); };
+  try {
+    if (!doc.is_object()) throw fail("expected a JSON object");
+    Scenario s;
+    s.path = path;
+    s.name = doc.value("name", fs::path(path).stem().string());
+    const json& robot = doc.value("robot", json::object());
+    model::PackageMap packages;
+    if (robot.contains("packages")) {
+      if (!robot["packages"].is_object()) throw fail("robot.packages: expected {package: directory}");
+      for (const auto& [pkg, dir] : robot["packages"].items()) {
+        if (!dir.is_string()) throw fail("robot.packages." + pkg + ": expected a directory");
+        packages[pkg] = resolve(base, dir.get<std::string>());
+      }
+    }
+    s.model = model::loadUrdfFile(resolve(base, string(robot, "urdf", "robot")), packages);
+    if (robot.contains("capsules")) {
+      s.collision.capsules = collision::loadCapsuleFile(resolve(base, string(robot, "capsules", "robot")), s.model);
+    } else {
+      collision::DerivedCapsules derived = collision::capsulesFromCollisionGeometry(s.model);
+      s.collision.capsules = std::move(derived.capsules);
+      s.notes = std::move(derived.notes);
+    }
+    if (robot.contains("srdf")) s.collision.disabled = collision::loadSrdfDisabledPairs(resolve(base, string(robot, "srdf", "robot")));
+
+    const json& col = doc.value("collision", json::object());
+    s.collision.self_defaults = pairParams(col.value("self", json()), s.collision.self_defaults, "collision.self");
+    s.collision.object_defaults = pairParams(col.value("objects", json()), s.collision.object_defaults, "collision.objects");
+    s.collision.object_capacity = static_cast<int>(numberOr(col, "object_capacity", s.collision.object_capacity, "collision"));
+    if (s.collision.object_capacity < 0 || s.collision.object_capacity > 64) throw fail("collision.object_capacity: must be 0..64");
+    if (col.contains("pairs")) {
+      if (!col["pairs"].is_array()) throw fail("collision.pairs: expected an array");
+      s.pair_overrides = col["pairs"];
+    }
+
+    s.home = s.model.neutralConfiguration();
+    if (doc.contains("home")) {
+      const json& home = doc["home"];
+      if (!home.is_object()) throw fail("home: expected {joint: position}");
+      for (const auto& [joint, value] : home.items()) {
+        const int i = s.model.qIndex(joint);
+        if (i < 0) throw fail("home: unknown joint '" + joint + "'");
+        s.home[i] = number(value, "home." + joint);
+      }
+    }
+    if (doc.contains("stack")) {
+      if (!doc["stack"].is_array()) throw fail("stack: expected an array of levels");
+      s.stack = doc["stack"];
+    }
+    if (doc.contains("objects")) {
+      if (!doc["objects"].is_array()) throw fail("objects: expected an array");
+      s.objects = doc["objects"];
+    }
+    return s;
+  } catch (const std::invalid_argument& e) {
+    throw fail(e.what());
+  } catch (const json::exception& e) {
+    throw fail(e.what());
+  }
+}
+
+Scenario loadScenario(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw model::ModelError(path + ": cannot open file");
+  json doc;
+  try {
+    doc = json::parse(in);
+  } catch (const json::parse_error& e) {
+    throw model::ModelError(path + ": malformed JSON: " + e.what());
+  }
+  return parseScenario(doc, path);
+}
+
+std::unique_ptr<controller::Controller> buildController(const Scenario& s, controller::ControllerOptions options) {
+  collision::CollisionMatrix collisions(s.model, s.collision);
+  for (const json& o : s.pair_overrides) {
+    const std::string where = "collision.pairs";
+    const std::string a = string(o, "a", where), b = string(o, "b", where);
+    const int k = collisions.findPair(a, b);
+    if (k < 0) throw std::invalid_argument(where + ": no pair '" + a + "' / '" + b + "' in the collision matrix");
+    updatePairParams(collisions, k, o, where + "." + a + "|" + b);
+  }
+  auto c = std::make_unique<controller::Controller>(s.model, std::move(collisions), options);
+  c->setHome(s.home);
+  c->setConfiguration(s.home);
+  for (const json& o : s.objects) {
+    const std::string name = string(o, "name", "objects");
+    const std::string where = "objects." + name;
+    Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+    X.translation() = vec3(o.value("position", json()), where + ".position");
+    if (o.contains("orientation")) X.linear() = quat(o["orientation"], where + ".orientation").toRotationMatrix();
+    const Eigen::Vector3d v = o.contains("velocity") ? vec3(o["velocity"], where + ".velocity") : Eigen::Vector3d::Zero();
+    if (c->collisions().setObject(name, parseShape(o.value("shape", json()), where + ".shape"), X, v) < 0)
+      throw std::invalid_argument(where + ": no free object slot (collision.object_capacity)");
+  }
+  for (std::size_t li = 0; li < s.stack.size(); ++li) {
+    const json& level = s.stack[li];
+    const json specs = level.is_array() ? level : json::array({level});
+    bool first = true;
+    for (const json& spec : specs) {
+      auto task = makeTask(spec, *c);
+      if (first) c->stack().push(std::move(task));
+      else c->stack().insert(std::move(task), c->stack().levelCount() - 1, true);
+      first = false;
+    }
+  }
+  return c;
+}
+
+}  // namespace capstack::scenario

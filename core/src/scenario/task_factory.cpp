@@ -1,0 +1,229 @@
+#include "capstack/scenario/task_factory.hpp"
+
+#include "capstack/scenario/json_values.hpp"
+#include "capstack/tasks/collision_avoidance_task.hpp"
+#include "capstack/tasks/frame_task.hpp"
+#include "capstack/tasks/gaze_task.hpp"
+#include "capstack/tasks/joint_tasks.hpp"
+#include "capstack/tasks/multi_point_task.hpp"
+
+#include <stdexcept>
+
+namespace capstack::scenario {
+namespace {
+
+using nlohmann::json;
+
+Eigen::Isometry3d offsetOf(const json& spec, const std::string& where) {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  if (!spec.contains("offset")) return X;
+  const json& o = spec["offset"];
+  if (o.is_array()) {
+    X.translation() = vec3(o, where + ".offset");
+    return X;
+  }
+  if (o.contains("position")) X.translation() = vec3(o["position"], where + ".offset.position");
+  if (o.contains("orientation")) X.linear() = quat(o["orientation"], where + ".offset.orientation").toRotationMatrix();
+  return X;
+}
+
+// Joint-indexed vector from an array of nq numbers or an object {joint: value}; others keep `base`.
+Eigen::VectorXd jointVector(const json& j, const model::RobotModel& model, Eigen::VectorXd base, const std::string& where) {
+  if (j.is_array()) {
+    if (static_cast<int>(j.size()) != model.nq)
+      throw std::invalid_argument(where + ": expected " + std::to_string(model.nq) + " values");
+    for (int i = 0; i < model.nq; ++i) base[i] = number(j[static_cast<std::size_t>(i)], where + "[" + std::to_string(i) + "]");
+  } else if (j.is_object()) {
+    for (const auto& [joint, value] : j.items()) {
+      const int i = model.qIndex(joint);
+      if (i < 0) throw std::invalid_argument(where + ": unknown joint '" + joint + "'");
+      base[i] = number(value, where + "." + joint);
+    }
+  } else {
+    throw std::invalid_argument(where + ": expected an array or an object {joint: value}");
+  }
+  return base;
+}
+
+// Checked setters shared by makeTask and updateTask; each validates everything before changing.
+void applyFrame(tasks::FrameTask& t, const json& p, const std::string& where) {
+  if (!p.contains("target")) return;
+  const json& target = p["target"];
+  const std::string w = where + ".target";
+  if (!target.is_object()) throw std::invalid_argument(w + ": expected {position?, orientation?, velocity?, angular_velocity?}");
+  const bool wants_pos = t.mode() != tasks::FrameTask::Mode::Orientation;
+  const bool wants_rot = t.mode() != tasks::FrameTask::Mode::Position;
+  Eigen::Vector3d p_W = t.targetPosition(), v_W = Eigen::Vector3d::Zero(), w_W = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond q_W = t.targetOrientation();
+  if (target.contains("position")) {
+    if (!wants_pos) throw std::invalid_argument(w + ".position: an orientation task has no position target");
+    p_W = vec3(target["position"], w + ".position");
+  }
+  if (target.contains("orientation")) {
+    if (!wants_rot) throw std::invalid_argument(w + ".orientation: a position task has no orientation target");
+    q_W = quat(target["orientation"], w + ".orientation");
+  }
+  if (target.contains("velocity")) v_W = vec3(target["velocity"], w + ".velocity");
+  if (target.contains("angular_velocity")) w_W = vec3(target["angular_velocity"], w + ".angular_velocity");
+  t.setTargetPosition(p_W, v_W);
+  t.setTargetOrientation(q_W, w_W);
+}
+
+void applyGaze(tasks::GazeTask& t, const json& p, const std::string& where) {
+  if (p.contains("target")) t.setTarget(vec3(p["target"], where + ".target"));
+}
+
+void applyJointLimits(tasks::JointLimitTask& t, const json& p, const std::string& where) {
+  const double s = numberOr(p, "velocity_scale", t.velocityScale(), where);
+  if (!(s > 0.0 && s <= 1.0)) throw std::invalid_argument(where + ".velocity_scale: must be in (0, 1]");
+  if (p.contains("gain") && p["gain"].is_number() && p["gain"].get<double>() < 1.0)
+    throw std::invalid_argument(where + ".gain: joint limits need k >= 1 (eq. 5.4 divides by k)");
+  t.setVelocityScale(s);
+}
+
+void applyPosture(tasks::PostureTask& t, const json& p, const model::RobotModel& model, const Eigen::VectorXd& home,
+                  const std::string& where) {
+  Eigen::VectorXd w = t.weights(), ref = t.reference();
+  if (p.contains("weights")) w = jointVector(p["weights"], model, w, where + ".weights");
+  if ((w.array() < 0.0).any()) throw std::invalid_argument(where + ".weights: must be >= 0");
+  if (p.contains("reference")) {
+    if (p["reference"] == "home") ref = home;
+    else ref = jointVector(p["reference"], model, ref, where + ".reference");
+  }
+  t.setWeights(w);
+  t.setReference(ref);
+}
+
+void applyCollision(tasks::CollisionAvoidanceTask& t, const json& p, const std::string& where) {
+  tasks::CollisionAvoidanceTask::Options o = t.options();
+  o.self_pairs = boolOr(p, "self", o.self_pairs, where);
+  o.object_pairs = boolOr(p, "objects", o.object_pairs, where);
+  o.use_object_velocity = boolOr(p, "object_velocity", o.use_object_velocity, where);
+  t.setOptions(o);
+}
+
+void applyMultiPoint(tasks::MultiPointTask& t, const json& p, const std::string& where) {
+  if (!p.contains("targets")) return;
+  const json& targets = p["targets"];
+  if (!targets.is_object()) throw std::invalid_argument(where + ".targets: expected {point: [x, y, z] | null}");
+  struct Change { int point; bool clear; Eigen::Vector3d p; };
+  std::vector<Change> changes;
+  for (const auto& [point, value] : targets.items()) {
+    const int i = t.findPoint(point);
+    if (i < 0) throw std::invalid_argument(where + ".targets: unknown point '" + point + "'");
+    if (value.is_null()) changes.push_back({i, true, Eigen::Vector3d::Zero()});
+    else changes.push_back({i, false, vec3(value, where + ".targets." + point)});
+  }
+  for (const Change& c : changes) {
+    if (c.clear) t.clearTarget(c.point);
+    else t.setTarget(c.point, c.p);
+  }
+}
+
+void apply(tasks::Task& task, const json& p, const controller::Controller& c, const std::string& where) {
+  if (!p.is_object()) throw std::invalid_argument(where + ": expected an object");
+  const double gain = numberOr(p, "gain", task.gain(), where);
+  const double damping = numberOr(p, "damping", task.damping(), where);
+  if (gain < 0.0) throw std::invalid_argument(where + ".gain: must be >= 0");
+  if (damping < 0.0) throw std::invalid_argument(where + ".damping: must be >= 0");
+  // Each type-specific setter validates all its fields before it changes anything.
+  if (auto* f = dynamic_cast<tasks::FrameTask*>(&task)) applyFrame(*f, p, where);
+  else if (auto* g = dynamic_cast<tasks::GazeTask*>(&task)) applyGaze(*g, p, where);
+  else if (auto* jl = dynamic_cast<tasks::JointLimitTask*>(&task)) applyJointLimits(*jl, p, where);
+  else if (auto* po = dynamic_cast<tasks::PostureTask*>(&task)) applyPosture(*po, p, c.model(), c.home(), where);
+  else if (auto* co = dynamic_cast<tasks::CollisionAvoidanceTask*>(&task)) applyCollision(*co, p, where);
+  else if (auto* mp = dynamic_cast<tasks::MultiPointTask*>(&task)) applyMultiPoint(*mp, p, where);
+  task.setGain(gain);
+  task.setDamping(damping);
+}
+
+}  // namespace
+
+std::shared_ptr<tasks::Task> makeTask(const json& spec, const controller::Controller& c) {
+  if (!spec.is_object()) throw std::invalid_argument("task spec: expected an object");
+  const std::string name = string(spec, "name", "task spec");
+  const std::string where = "task '" + name + "'";
+  const std::string type = string(spec, "type", where);
+  const model::RobotModel& m = c.model();
+  std::shared_ptr<tasks::Task> task;
+  if (type == "position" || type == "orientation" || type == "pose") {
+    const auto mode = type == "position" ? tasks::FrameTask::Mode::Position
+                      : type == "orientation" ? tasks::FrameTask::Mode::Orientation
+                                              : tasks::FrameTask::Mode::Pose;
+    auto f = std::make_shared<tasks::FrameTask>(name, m, string(spec, "link", where), mode, offsetOf(spec, where));
+    f->holdCurrent(c.kinematics());
+    task = f;
+  } else if (type == "gaze") {
+    const Eigen::Vector3d axis = spec.contains("axis") ? vec3(spec["axis"], where + ".axis") : Eigen::Vector3d::UnitX();
+    const Eigen::Vector3d origin = spec.contains("origin") ? vec3(spec["origin"], where + ".origin") : Eigen::Vector3d::Zero();
+    auto g = std::make_shared<tasks::GazeTask>(name, m, string(spec, "link", where), axis, origin);
+    // Until told otherwise, look 1 m ahead along the current axis.
+    const Eigen::Isometry3d& X = c.kinematics().X_WL[static_cast<std::size_t>(g->link())];
+    g->setTarget(X * origin + X.linear() * axis.normalized());
+    task = g;
+  } else if (type == "joint_limits") {
+    task = std::make_shared<tasks::JointLimitTask>(name, m);
+  } else if (type == "posture") {
+    auto p = std::make_shared<tasks::PostureTask>(name, m);
+    p->setReference(c.q());
+    task = p;
+  } else if (type == "collision") {
+    task = std::make_shared<tasks::CollisionAvoidanceTask>(name, m, c.collisions(), tasks::CollisionAvoidanceTask::Options{});
+  } else if (type == "multi_point") {
+    if (!spec.contains("points") || !spec["points"].is_array() || spec["points"].empty())
+      throw std::invalid_argument(where + ": needs a non-empty \"points\" array");
+    std::vector<tasks::MultiPointTask::Point> points;
+    for (const json& p : spec["points"]) {
+      const std::string pw = where + ".points";
+      tasks::MultiPointTask::Point pt;
+      pt.name = string(p, "name", pw);
+      const std::string link = string(p, "link", pw + "." + pt.name);
+      pt.link = m.linkIndex(link);
+      if (pt.link < 0) throw std::invalid_argument(pw + "." + pt.name + ": unknown link '" + link + "'");
+      if (p.contains("offset")) pt.p_L = vec3(p["offset"], pw + "." + pt.name + ".offset");
+      pt.weight = numberOr(p, "weight", 1.0, pw + "." + pt.name);
+      points.push_back(pt);
+    }
+    task = std::make_shared<tasks::MultiPointTask>(name, m, std::move(points));
+  } else {
+    throw std::invalid_argument(where + ": unknown type '" + type +
+                                "' (position, orientation, pose, gaze, joint_limits, posture, collision, multi_point)");
+  }
+  apply(*task, spec, c, where);
+  return task;
+}
+
+void updateTask(tasks::Task& task, const json& params, const controller::Controller& c) {
+  apply(task, params, c, "task '" + task.name() + "'");
+}
+
+json describeTask(const tasks::Task& task, const model::RobotModel& model) {
+  json j{{"name", task.name()}, {"type", task.kind()}, {"gain", task.gain()}, {"damping", task.damping()}, {"error", task.error()}};
+  if (const auto* f = dynamic_cast<const tasks::FrameTask*>(&task)) {
+    j["link"] = model.links[static_cast<std::size_t>(f->link())].name;
+    json target = json::object();
+    if (f->mode() != tasks::FrameTask::Mode::Orientation) target["position"] = toJson(f->targetPosition());
+    if (f->mode() != tasks::FrameTask::Mode::Position) target["orientation"] = toJson(f->targetOrientation());
+    j["target"] = target;
+  } else if (const auto* g = dynamic_cast<const tasks::GazeTask*>(&task)) {
+    j["link"] = model.links[static_cast<std::size_t>(g->link())].name;
+    j["target"] = toJson(g->target());
+  } else if (const auto* mp = dynamic_cast<const tasks::MultiPointTask*>(&task)) {
+    json points = json::array();
+    for (int i = 0; i < static_cast<int>(mp->points().size()); ++i) {
+      const auto& p = mp->points()[static_cast<std::size_t>(i)];
+      points.push_back({{"name", p.name}, {"link", model.links[static_cast<std::size_t>(p.link)].name}, {"weight", p.weight},
+                        {"target", mp->hasTarget(i) ? toJson(mp->target(i)) : json(nullptr)}});
+    }
+    j["points"] = points;
+  } else if (const auto* co = dynamic_cast<const tasks::CollisionAvoidanceTask*>(&task)) {
+    j["self"] = co->options().self_pairs;
+    j["objects"] = co->options().object_pairs;
+    j["object_velocity"] = co->options().use_object_velocity;
+  } else if (const auto* jl = dynamic_cast<const tasks::JointLimitTask*>(&task)) {
+    j["velocity_scale"] = jl->velocityScale();
+  }
+  return j;
+}
+
+}  // namespace capstack::scenario

@@ -1,0 +1,73 @@
+#include "capstack/tasks/frame_task.hpp"
+
+#include <stdexcept>
+
+namespace capstack::tasks {
+
+Eigen::Vector3d rotationLog(const Eigen::Matrix3d& R) {
+  const Eigen::AngleAxisd aa(R);  // Eigen's conversion goes through the quaternion: stable at 0 and π
+  return aa.axis() * aa.angle();
+}
+
+FrameTask::FrameTask(std::string name, const model::RobotModel& model, const std::string& link, Mode mode,
+                     const Eigen::Isometry3d& X_LF)
+    : Task(std::move(name)), mode_(mode), link_(model.linkIndex(link)), X_LF_(X_LF), J_(6, model.nq), row_(model.nq) {
+  if (link_ < 0) throw std::invalid_argument("task '" + this->name() + "': unknown link '" + link + "'");
+  gain_ = 10.0;
+}
+
+const char* FrameTask::kind() const {
+  switch (mode_) {
+    case Mode::Position: return "position";
+    case Mode::Orientation: return "orientation";
+    case Mode::Pose: return "pose";
+  }
+  return "pose";
+}
+
+bool FrameTask::setTargetPosition(const Eigen::Vector3d& p_W, const Eigen::Vector3d& v_W) {
+  if (!p_W.allFinite() || !v_W.allFinite()) return false;
+  p_target_ = p_W;
+  v_target_ = v_W;
+  return true;
+}
+
+bool FrameTask::setTargetOrientation(const Eigen::Quaterniond& q_W, const Eigen::Vector3d& w_W) {
+  if (!q_W.coeffs().allFinite() || q_W.norm() < 1e-9 || !w_W.allFinite()) return false;
+  R_target_ = q_W.normalized();
+  w_target_ = w_W;
+  return true;
+}
+
+void FrameTask::holdCurrent(const kinematics::KinematicsData& kin) {
+  const Eigen::Isometry3d X = kin.X_WL[static_cast<std::size_t>(link_)] * X_LF_;
+  p_target_ = X.translation();
+  R_target_ = Eigen::Quaterniond(X.linear());
+  v_target_.setZero();
+  w_target_.setZero();
+}
+
+void FrameTask::prepare(TaskContext& ctx) {
+  X_WF_ = ctx.kin.X_WL[static_cast<std::size_t>(link_)] * X_LF_;
+  e_pos_ = p_target_ - X_WF_.translation();
+  e_rot_ = rotationLog(R_target_.toRotationMatrix() * X_WF_.linear().transpose());
+  switch (mode_) {
+    case Mode::Position: error_ = e_pos_.norm(); break;
+    case Mode::Orientation: error_ = e_rot_.norm(); break;
+    case Mode::Pose: error_ = std::sqrt(e_pos_.squaredNorm() + e_rot_.squaredNorm()); break;
+  }
+}
+
+int FrameTask::addRows(TaskContext& ctx, solver::Level& level) {
+  kinematics::pointJacobian(ctx.model, ctx.kin, link_, X_WF_.translation(), J_);
+  int rows = 0;
+  for (int r = 0; r < 6; ++r) {
+    if ((r < 3 && mode_ == Mode::Orientation) || (r >= 3 && mode_ == Mode::Position)) continue;
+    row_ = J_.row(r);
+    const double rhs = r < 3 ? gain_ * e_pos_[r] + v_target_[r] : gain_ * e_rot_[r - 3] + w_target_[r - 3];
+    rows += level.addEquality(row_, rhs) >= 0;
+  }
+  return rows;
+}
+
+}  // namespace capstack::tasks

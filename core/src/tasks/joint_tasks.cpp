@@ -1,0 +1,77 @@
+#include "capstack/tasks/joint_tasks.hpp"
+
+#include <cmath>
+
+namespace capstack::tasks {
+
+JointLimitTask::JointLimitTask(std::string name, const model::RobotModel& model, double velocity_scale)
+    : Task(std::move(name)), lower_(model.nq), upper_(model.nq) {
+  gain_ = 1.0;
+  if (!setVelocityScale(velocity_scale)) velocity_scale_ = 1.0;
+}
+
+bool JointLimitTask::setVelocityScale(double s) {
+  if (!(s > 0.0 && s <= 1.0)) return false;
+  velocity_scale_ = s;
+  return true;
+}
+
+void JointLimitTask::prepare(TaskContext& ctx) {
+  const double k = std::max(gain_, 1.0);
+  error_ = 0.0;
+  for (Eigen::Index i = 0; i < lower_.size(); ++i) {
+    const double q = ctx.q[i];
+    const double vmax = velocity_scale_ * ctx.model.v_max[i];
+    double lo = std::max((ctx.model.q_lower[i] - q) / (k * ctx.dt), -vmax);
+    double hi = std::min((ctx.model.q_upper[i] - q) / (k * ctx.dt), vmax);
+    // Beyond a limit both bounds move back inside; keep them ordered.
+    if (lo > hi) {
+      if (q > ctx.model.q_upper[i]) lo = hi;
+      else hi = lo;
+    }
+    lower_[i] = lo;
+    upper_[i] = hi;
+    error_ = std::max({error_, ctx.model.q_lower[i] - q, q - ctx.model.q_upper[i]});
+  }
+}
+
+int JointLimitTask::addRows(TaskContext& /*ctx*/, solver::Level& level) {
+  int rows = 0;
+  for (Eigen::Index i = 0; i < lower_.size(); ++i) rows += level.addBound(i, lower_[i], upper_[i]) >= 0;
+  return rows;
+}
+
+PostureTask::PostureTask(std::string name, const model::RobotModel& model)
+    : Task(std::move(name)), weights_(Eigen::VectorXd::Ones(model.nq)), q_ref_(model.neutralConfiguration()),
+      row_(Eigen::RowVectorXd::Zero(model.nq)) {
+  gain_ = 0.0;
+}
+
+bool PostureTask::setWeights(const Eigen::VectorXd& w) {
+  if (w.size() != weights_.size() || !w.allFinite() || (w.array() < 0.0).any()) return false;
+  weights_ = w;
+  return true;
+}
+
+bool PostureTask::setReference(const Eigen::VectorXd& q_ref) {
+  if (q_ref.size() != q_ref_.size() || !q_ref.allFinite()) return false;
+  q_ref_ = q_ref;
+  return true;
+}
+
+void PostureTask::prepare(TaskContext& ctx) {
+  error_ = (weights_.array() * (q_ref_ - ctx.q).array()).matrix().norm();
+}
+
+int PostureTask::addRows(TaskContext& ctx, solver::Level& level) {
+  int rows = 0;
+  for (Eigen::Index i = 0; i < weights_.size(); ++i) {
+    if (weights_[i] == 0.0) continue;
+    row_.setZero();
+    row_[i] = weights_[i];
+    rows += level.addEquality(row_, weights_[i] * gain_ * (q_ref_[i] - ctx.q[i])) >= 0;
+  }
+  return rows;
+}
+
+}  // namespace capstack::tasks
