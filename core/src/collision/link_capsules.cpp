@@ -88,7 +88,8 @@ DerivedCapsules capsulesFromCollisionGeometry(const model::RobotModel& model) {
       if (cyl.kind != CollisionGeometry::Kind::Cylinder) continue;
       const Eigen::Vector3d ends[2] = {cyl.X_LG * Eigen::Vector3d(0, 0, 0.5 * cyl.length),
                                        cyl.X_LG * Eigen::Vector3d(0, 0, -0.5 * cyl.length)};
-      const double tol = 1e-6 + 1e-3 * cyl.radius;
+      // Real files write rpy="1.57 0 0" for π/2, which moves the end caps by ~1e-3 of the length.
+      const double tol = 1e-6 + 0.02 * cyl.radius;
       int caps[2] = {-1, -1};
       for (int e = 0; e < 2; ++e)
         for (std::size_t si = 0; si < link.collisions.size(); ++si) {

@@ -1,0 +1,170 @@
+// The stack's run-time edits and the controller tick on the demo robot.
+#include "capstack/controller/controller.hpp"
+#include "capstack/scenario/task_factory.hpp"
+#include "capstack/tasks/joint_tasks.hpp"
+#include "demo_controller.hpp"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+using namespace capstack;
+using ::testing::HasSubstr;
+using nlohmann::json;
+
+namespace {
+
+std::vector<std::vector<std::string>> names(const controller::Stack& s) {
+  std::vector<std::vector<std::string>> out;
+  for (const auto& l : s.levels()) {
+    out.emplace_back();
+    for (const auto& t : l) out.back().push_back(t->name());
+  }
+  return out;
+}
+
+std::string errorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(Stack, DefaultStackIsTheThesisStack) {
+  auto c = scenario::buildController(test::demoScenario());
+  using V = std::vector<std::vector<std::string>>;
+  EXPECT_EQ(names(c->stack()), (V{{"joint_limits"}, {"collision"}, {"left_wrist"}, {"right_wrist"}, {"posture"}}));
+}
+
+TEST(Stack, PushPopInsertMoveReplaceRemove) {
+  auto c = scenario::buildController(test::demoScenario());
+  auto& s = c->stack();
+  using V = std::vector<std::vector<std::string>>;
+  const auto v0 = s.version();
+  s.push(scenario::makeTask({{"name", "gaze"}, {"type", "gaze"}, {"link", "head_2_link"}}, *c));
+  EXPECT_EQ(s.levelOf("gaze"), 5);
+  EXPECT_GT(s.version(), v0);
+  EXPECT_EQ(s.pop()->name(), "gaze");
+  s.insert(scenario::makeTask({{"name", "gaze"}, {"type", "gaze"}, {"link", "head_2_link"}}, *c), 2, true);
+  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"left_wrist", "gaze"}, {"right_wrist"}, {"posture"}}));
+  s.move("right_wrist", 2);
+  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"right_wrist"}, {"left_wrist", "gaze"}, {"posture"}}));
+  s.move("gaze", 0, true);
+  EXPECT_EQ(s.levelOf("gaze"), 0);
+  s.replace("gaze", scenario::makeTask({{"name", "look"}, {"type", "gaze"}, {"link", "head_2_link"}}, *c));
+  EXPECT_EQ(s.levelOf("look"), 0);
+  EXPECT_EQ(s.find("gaze"), nullptr);
+  s.remove("look");
+  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"right_wrist"}, {"left_wrist"}, {"posture"}}));
+
+  EXPECT_THAT(errorOf([&] { s.remove("nope"); }), HasSubstr("no task named 'nope'"));
+  EXPECT_THAT(errorOf([&] { s.push(scenario::makeTask({{"name", "posture"}, {"type", "posture"}}, *c)); }),
+              HasSubstr("'posture' is already on the stack"));
+  EXPECT_THAT(errorOf([&] { s.move("posture", 9); }), HasSubstr("out of range"));
+  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"right_wrist"}, {"left_wrist"}, {"posture"}})) << "failed edits change nothing";
+}
+
+TEST(TaskFactory, SpecsAreValidatedWithClearErrors) {
+  auto c = scenario::buildController(test::demoScenario());
+  auto make = [&](const json& spec) { return errorOf([&] { scenario::makeTask(spec, *c); }); };
+  EXPECT_THAT(make({{"name", "x"}, {"type", "warp"}}), HasSubstr("unknown type 'warp'"));
+  EXPECT_THAT(make({{"name", "x"}, {"type", "position"}, {"link", "nope"}}), HasSubstr("unknown link 'nope'"));
+  EXPECT_THAT(make({{"type", "position"}}), HasSubstr("needs a string \"name\""));
+  EXPECT_THAT(make({{"name", "x"}, {"type", "position"}, {"link", "arm_left_tool_link"}, {"gain", -1}}), HasSubstr("gain: must be >= 0"));
+  EXPECT_THAT(make({{"name", "x"}, {"type", "position"}, {"link", "arm_left_tool_link"}, {"target", {{"position", {1, 2}}}}}),
+              HasSubstr("target.position: expected [x, y, z]"));
+  EXPECT_THAT(make({{"name", "x"}, {"type", "posture"}, {"weights", {{"no_joint", 1}}}}), HasSubstr("unknown joint 'no_joint'"));
+  EXPECT_THAT(make({{"name", "x"}, {"type", "position"}, {"link", "arm_left_tool_link"}, {"target", {{"orientation", {0, 0, 0, 1}}}}}),
+              HasSubstr("a position task has no orientation target"));
+
+  // An invalid update changes nothing, not even the valid fields beside the bad one.
+  auto& left = test::frameTask(*c, "left_wrist");
+  const Eigen::Vector3d before = left.targetPosition();
+  EXPECT_THAT(errorOf([&] { scenario::updateTask(left, {{"gain", 3}, {"target", {{"position", {0, 0, "x"}}}}}, *c); }),
+              HasSubstr("expected a number"));
+  EXPECT_EQ(left.targetPosition(), before);
+  EXPECT_DOUBLE_EQ(left.gain(), 10.0);
+  scenario::updateTask(left, {{"gain", 3}, {"target", {{"position", {0.3, 0.2, 1.0}}}}}, *c);
+  EXPECT_DOUBLE_EQ(left.gain(), 3.0);
+  EXPECT_EQ(left.targetPosition(), Eigen::Vector3d(0.3, 0.2, 1.0));
+  const json d = scenario::describeTask(left, c->model());
+  EXPECT_EQ(d["type"], "position");
+  EXPECT_EQ(d["link"], "arm_left_tool_link");
+}
+
+TEST(Controller, ReachesAReachableTargetAndReportsTiming) {
+  auto c = scenario::buildController(test::demoScenario());
+  auto& left = test::frameTask(*c, "left_wrist");
+  left.setTargetPosition({0.35, 0.3, 1.05});
+  for (int i = 0; i < 1500; ++i) c->tick(0.002);
+  EXPECT_LT(left.error(), 2e-3);
+  const auto& rep = c->lastReport();
+  EXPECT_EQ(rep.status, solver::Status::Solved);
+  EXPECT_GT(rep.timing.total, 0.0);
+  EXPECT_GE(rep.timing.total, rep.timing.solve);
+  EXPECT_GT(rep.pairs_evaluated + rep.pairs_culled, 0u);
+  ASSERT_EQ(c->solution().levels.size(), 5u);
+  EXPECT_LT(c->solution().levels[2].residual_norm, 1e-3);
+}
+
+TEST(Controller, HoldStopsEveryJointWithinOneTick) {
+  auto c = scenario::buildController(test::demoScenario());
+  test::frameTask(*c, "left_wrist").setTargetPosition({0.4, 0.4, 1.3});
+  for (int i = 0; i < 50; ++i) c->tick(0.002);
+  ASSERT_GT(c->qdot().norm(), 0.1);
+  const Eigen::VectorXd q = c->q();
+  c->setHold(true);
+  c->tick(0.002);
+  EXPECT_EQ(c->qdot().norm(), 0.0);
+  EXPECT_EQ(c->q(), q);
+  EXPECT_TRUE(c->lastReport().held);
+  c->setHold(false);
+  c->tick(0.002);
+  EXPECT_GT(c->qdot().norm(), 0.0);
+}
+
+TEST(Controller, BadInputIsRefusedAndJointsStayInLimits) {
+  auto c = scenario::buildController(test::demoScenario());
+  EXPECT_FALSE(c->setConfiguration(Eigen::VectorXd::Zero(3)));
+  Eigen::VectorXd q = c->q();
+  q[0] = std::nan("");
+  EXPECT_FALSE(c->setConfiguration(q));
+  q = Eigen::VectorXd::Constant(c->model().nq, 100.0);
+  ASSERT_TRUE(c->setConfiguration(q));
+  EXPECT_TRUE(((c->q() - c->model().q_upper).array() <= 0).all()) << "clamped into the limits";
+  c->tick(std::nan(""));
+  EXPECT_TRUE(c->lastReport().held);
+  // A target far out of reach: the arm stretches, the joints stay within their limits.
+  test::frameTask(*c, "right_wrist").setTargetPosition({3.0, -3.0, 3.0});
+  for (int i = 0; i < 1000; ++i) {
+    c->tick(0.002);
+    ASSERT_TRUE(((c->q() - c->model().q_upper).array() <= 1e-12).all());
+    ASSERT_TRUE(((c->q() - c->model().q_lower).array() >= -1e-12).all());
+    ASSERT_TRUE(c->qdot().allFinite());
+    ASSERT_TRUE((c->qdot().cwiseAbs() - c->model().v_max).maxCoeff() <= 1e-9) << "velocity clamp (eq. 5.5)";
+  }
+}
+
+TEST(Controller, GazeTaskPointsTheHeadAtAnObject) {
+  auto c = scenario::buildController(test::demoScenario());
+  c->stack().insert(scenario::makeTask({{"name", "look"}, {"type", "gaze"}, {"link", "head_2_link"}, {"axis", {1, 0, 0}},
+                                        {"target", {0.6, 0.4, 1.2}}}, *c), 2);
+  for (int i = 0; i < 2000; ++i) c->tick(0.002);
+  EXPECT_LT(c->stack().find("look")->error(), 1e-3) << "angle between the head's x axis and the object [rad]";
+}
+
+TEST(Controller, OrientationAndPoseTasksConverge) {
+  auto c = scenario::buildController(test::demoScenario());
+  c->stack().remove("left_wrist");
+  c->stack().insert(scenario::makeTask({{"name", "left_pose"}, {"type", "pose"}, {"link", "arm_left_tool_link"}}, *c), 2);
+  auto& pose = test::frameTask(*c, "left_pose");
+  const Eigen::Quaterniond q_target = pose.targetOrientation() * Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY()));
+  pose.setTargetOrientation(q_target);
+  pose.setTargetPosition(pose.targetPosition() + Eigen::Vector3d(0.1, 0.0, 0.1));
+  for (int i = 0; i < 2000; ++i) c->tick(0.002);
+  EXPECT_LT(pose.error(), 2e-3);
+  EXPECT_LT(Eigen::Quaterniond(pose.current().linear()).angularDistance(q_target), 2e-3);
+}
