@@ -1,0 +1,44 @@
+#pragma once
+// Allocation-free dense Householder kernels used by the HQP solver. All operate in place on
+// caller-owned storage (blocks of preallocated matrices); none allocates or throws.
+
+#include <Eigen/Core>
+
+namespace capstack::solver::dense {
+
+using Eigen::Index;
+
+// Householder QR of the m×k block A with optional column pivoting: A·P = Q·R.
+// On return the upper triangle holds R, the strictly lower part of the first `rank` columns holds
+// the Householder vectors (unit leading entry implicit), tau[0..rank) their factors, and perm[j]
+// the original index of the column now at position j. With pivoting the factorisation stops
+// when the largest remaining column norm is ≤ tol; without, when a pivot column is ≤ tol.
+// Requires tau, perm, norms of length ≥ k. Returns the numerical rank.
+Index qr(Eigen::Ref<Eigen::MatrixXd> A, double* tau, Index* perm, double* norms, double tol, bool pivot);
+
+// b ← Qᵀ b and b ← Q b using the first `count` reflectors of a qr() result (b has A.rows()).
+void applyQt(const Eigen::Ref<const Eigen::MatrixXd>& QR, const double* tau, Index count,
+             Eigen::Ref<Eigen::VectorXd> b);
+void applyQ(const Eigen::Ref<const Eigen::MatrixXd>& QR, const double* tau, Index count,
+            Eigen::Ref<Eigen::VectorXd> b);
+
+// Solve R y = b (back substitution) or Rᵀ y = b (forward) with R the leading n×n upper
+// triangle of QR; y overwrites b (length ≥ n).
+void solveUpper(const Eigen::Ref<const Eigen::MatrixXd>& QR, Index n, Eigen::Ref<Eigen::VectorXd> b);
+void solveUpperTransposed(const Eigen::Ref<const Eigen::MatrixXd>& QR, Index n, Eigen::Ref<Eigen::VectorXd> b);
+
+// Workspace for minNormLeastSquares, sized for up to max_rows × max_cols.
+struct LsqWorkspace {
+  void resize(Index max_rows, Index max_cols);
+  Eigen::MatrixXd T;
+  Eigen::VectorXd tau, tau2, norms, y;
+  Eigen::Matrix<Index, Eigen::Dynamic, 1> perm, perm2;
+};
+
+// Minimum-norm minimiser v of ||B v − c||₂ via a complete orthogonal decomposition (rank by
+// column-pivoted QR with threshold tol). B (m×s) and c (m) are overwritten; v has length s.
+// Returns the numerical rank of B.
+Index minNormLeastSquares(Eigen::Ref<Eigen::MatrixXd> B, Eigen::Ref<Eigen::VectorXd> c, double tol,
+                          LsqWorkspace& ws, Eigen::Ref<Eigen::VectorXd> v);
+
+}  // namespace capstack::solver::dense

@@ -1,0 +1,723 @@
+#include "capstack/solver/hqp.hpp"
+
+#include "capstack/solver/dense_qr.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace capstack::solver {
+
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+const char* toString(Status s) noexcept {
+  switch (s) {
+    case Status::Solved: return "Solved";
+    case Status::RowsRejected: return "RowsRejected";
+    case Status::MaxIterations: return "MaxIterations";
+    case Status::InvalidInput: return "InvalidInput";
+    case Status::NumericalFailure: return "NumericalFailure";
+  }
+  return "?";
+}
+
+// ---------------------------------------------------------------------------------------------
+// Level / HqpProblem
+
+Level::Level(Index n_vars, Index capacity)
+    : At_(MatrixXd::Zero(n_vars, capacity)),
+      l_(VectorXd::Zero(capacity)),
+      u_(VectorXd::Zero(capacity)),
+      unit_(static_cast<std::size_t>(capacity), -1) {}
+
+Index Level::addRow(const Eigen::Ref<const Eigen::RowVectorXd>& a, double lower, double upper) noexcept {
+  if (rows_ >= capacity() || a.size() != numVars()) return -1;
+  At_.col(rows_) = a.transpose();
+  l_[rows_] = lower;
+  u_[rows_] = upper;
+  unit_[static_cast<std::size_t>(rows_)] = -1;
+  return rows_++;
+}
+
+Index Level::addBound(Index var, double lower, double upper) noexcept {
+  if (rows_ >= capacity() || var < 0 || var >= numVars()) return -1;
+  At_.col(rows_).setZero();
+  At_(var, rows_) = 1.0;
+  l_[rows_] = lower;
+  u_[rows_] = upper;
+  unit_[static_cast<std::size_t>(rows_)] = var;
+  return rows_++;
+}
+
+HqpProblem::HqpProblem(Index n, std::span<const Index> capacity_per_level) : n_vars(n) {
+  levels.reserve(capacity_per_level.size());
+  for (Index c : capacity_per_level) levels.emplace_back(n, c);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Solver
+
+namespace {
+
+constexpr double kHuge = 1e100;  // larger magnitudes are rejected (coefficients) or ±inf (bounds)
+constexpr double kMaxDamping = 1e8;
+
+enum class RowState : std::uint8_t { Pending, Soft, Hard, Frozen, Dropped };
+
+// Side of a row in a working set: the bound it is held at.
+constexpr std::int8_t kInside = 0, kUpper = 1, kLower = -1;
+
+inline double violation(double v, double l, double u) {
+  if (v > u) return v - u;
+  if (v < l) return v - l;
+  return 0.0;
+}
+
+}  // namespace
+
+struct HqpSolver::Impl {
+  // Shape.
+  Index n = 0;
+  std::vector<Index> cap, offset;  // per level capacity and first global row id
+  Index total = 0;
+  Index max_level_rows = 0;
+
+  // Per global row (valid for the current solve).
+  std::vector<const double*> coef;
+  std::vector<double> lo, hi, cx, cp, rnorm;
+  std::vector<Index> unit;
+  std::vector<RowState> state;
+  std::vector<std::int8_t> side;   // soft rows: kInside/kUpper/kLower; hard rows: working-set side
+  std::vector<char> in_w;          // hard row is in the working set
+
+  std::vector<Index> hard;         // global ids of hard rows
+  std::vector<Index> soft;         // global ids of the current level's rows
+  std::vector<Index> frozen_new;   // rows frozen by the level just solved
+  std::vector<Index> w;            // working set (hard rows), ordered like the QR of G
+
+  // Warm start: per level (plus the tie-break level), the soft sides and working set.
+  std::vector<std::vector<std::int8_t>> warm_side;
+  std::vector<std::vector<Index>> warm_w;
+  std::vector<std::vector<std::int8_t>> warm_w_side;
+  std::vector<Index> warm_rows;   // row count of each level at the last solve
+
+  // Nullspace basis of frozen rows.
+  MatrixXd Z, Ztmp;
+  Index r = 0;
+  bool z_identity = true;
+
+  // Iterates and EQP workspace.
+  VectorXd x, xhat, p, qp, q, g, tmp, rhs_w, rhs_b, v, zx;
+  MatrixXd G, Y, B, Mhat;
+  VectorXd tauG, normsG;
+  Eigen::Matrix<Index, Eigen::Dynamic, 1> permG;
+  std::vector<Index> w_tmp;
+  dense::LsqWorkspace lsq;
+  Index rho = 0;  // rank of the current G
+  double row_scale = 1.0;  // max(1, largest row norm): the scale of rank decisions
+
+  HqpOptions opt;
+
+  void reserve(const HqpProblem& shape) {
+    n = shape.n_vars;
+    const std::size_t L = shape.levels.size();
+    cap.assign(L, 0);
+    offset.assign(L + 1, 0);
+    max_level_rows = 0;
+    for (std::size_t k = 0; k < L; ++k) {
+      cap[k] = shape.levels[k].capacity();
+      offset[k + 1] = offset[k] + cap[k];
+      max_level_rows = std::max(max_level_rows, cap[k]);
+    }
+    total = offset[L];
+    const auto T = static_cast<std::size_t>(total);
+    coef.assign(T, nullptr);
+    lo.assign(T, 0.0);
+    hi.assign(T, 0.0);
+    cx.assign(T, 0.0);
+    cp.assign(T, 0.0);
+    rnorm.assign(T, 0.0);
+    unit.assign(T, -1);
+    state.assign(T, RowState::Pending);
+    side.assign(T, kInside);
+    in_w.assign(T, 0);
+    hard.clear();
+    hard.reserve(T);
+    soft.clear();
+    soft.reserve(static_cast<std::size_t>(max_level_rows));
+    frozen_new.clear();
+    frozen_new.reserve(static_cast<std::size_t>(max_level_rows));
+    w.clear();
+    w.reserve(T);
+    w_tmp.clear();
+    w_tmp.reserve(T);
+    warm_side.assign(L + 1, {});
+    warm_w.assign(L + 1, {});
+    warm_w_side.assign(L + 1, {});
+    for (std::size_t k = 0; k <= L; ++k) {
+      warm_side[k].assign(k < L ? static_cast<std::size_t>(cap[k]) : 0, kInside);
+      warm_w[k].reserve(static_cast<std::size_t>(n));
+      warm_w_side[k].reserve(static_cast<std::size_t>(n));
+    }
+    warm_rows.assign(L + 1, -1);
+
+    Z.resize(n, n);
+    Ztmp.resize(n, n);
+    x.resize(n);
+    xhat.resize(n);
+    p.resize(n);
+    qp.resize(n);
+    q.resize(n);
+    g.resize(n);
+    tmp.resize(n);
+    zx.resize(n);
+    v.resize(n);
+    rhs_w.resize(std::max<Index>(total, n));
+    rhs_b.resize(max_level_rows + n);
+    G.resize(n, std::max<Index>(total, n));
+    Y.resize(n, n);
+    B.resize(max_level_rows + n, n);
+    Mhat.resize(n, std::max<Index>(max_level_rows, 1));
+    tauG.resize(std::max<Index>(total, n));
+    normsG.resize(std::max<Index>(total, n));
+    permG.resize(std::max<Index>(total, n));
+    lsq.resize(max_level_rows + n, n);
+  }
+
+  void resetWarm() {
+    for (auto& s : warm_side) std::fill(s.begin(), s.end(), kInside);
+    for (auto& s : warm_w) s.clear();
+    for (auto& s : warm_w_side) s.clear();
+    std::fill(warm_rows.begin(), warm_rows.end(), -1);
+  }
+
+  // --- row helpers ----------------------------------------------------------------------------
+  Eigen::Map<const VectorXd> rowVec(Index gid) const {
+    return Eigen::Map<const VectorXd>(coef[static_cast<std::size_t>(gid)], n);
+  }
+  double dot(Index gid, const VectorXd& y) const {
+    const Index u = unit[static_cast<std::size_t>(gid)];
+    if (u >= 0) return y[u];
+    return rowVec(gid).dot(y);
+  }
+  // Row in the reduced coordinates of Z: out(0..r) = Zᵀ c.
+  template <typename Out>
+  void reduce(Index gid, Out&& out) const {
+    const Index u = unit[static_cast<std::size_t>(gid)];
+    if (z_identity) {
+      if (u >= 0) {
+        out.setZero();
+        out[u] = 1.0;
+      } else {
+        out = rowVec(gid);
+      }
+    } else if (u >= 0) {
+      out = Z.row(u).head(r).transpose();
+    } else {
+      out.noalias() = Z.leftCols(r).transpose().lazyProduct(rowVec(gid));
+    }
+  }
+  double feasTol(Index gid, double bound) const {
+    return opt.feasibility_tolerance * std::max(1.0, rnorm[static_cast<std::size_t>(gid)]) *
+           std::max(1.0, std::abs(bound));
+  }
+  double bound(Index gid, std::int8_t s) const {
+    return s == kUpper ? hi[static_cast<std::size_t>(gid)] : lo[static_cast<std::size_t>(gid)];
+  }
+
+  // --- problem intake -------------------------------------------------------------------------
+  bool loadRows(const HqpProblem& prob, HqpSolution& sol) {
+    bool rejected = false;
+    row_scale = 1.0;
+    for (std::size_t k = 0; k < prob.levels.size(); ++k) {
+      const Level& lv = prob.levels[k];
+      auto& rej = sol.levels[k].rejected_rows;
+      rej.clear();
+      for (Index i = 0; i < cap[k]; ++i) {
+        const auto gid = static_cast<std::size_t>(offset[k] + i);
+        state[gid] = RowState::Dropped;
+        if (i >= lv.rows()) continue;
+        auto a = lv.row(i);
+        coef[gid] = a.data();
+        unit[gid] = lv.unitIndex(i);
+        double l = lv.lower(i), u = lv.upper(i);
+        const double amax = a.cwiseAbs().maxCoeff();
+        bool bad = !(amax < kHuge) || std::isnan(l) || std::isnan(u);
+        if (!bad) {
+          if (l <= -kHuge) l = -kInf;
+          if (u >= kHuge) u = kInf;
+          if (l >= kHuge) l = kInf;
+          if (u <= -kHuge) u = -kInf;
+          bad = l > u || l == kInf || u == -kInf;
+        }
+        if (bad) {
+          rej.push_back(i);
+          rejected = true;
+          continue;
+        }
+        if (l == -kInf && u == kInf) continue;  // a free row constrains nothing
+        lo[gid] = l;
+        hi[gid] = u;
+        rnorm[gid] = a.norm();
+        row_scale = std::max(row_scale, rnorm[gid]);
+        state[gid] = RowState::Pending;
+      }
+    }
+    return rejected;
+  }
+
+  // --- the equality-constrained sub-problem ---------------------------------------------------
+  // From x (feasible), the minimiser xhat of the level objective with the working set w held
+  // as equalities (and the frozen rows, through Z). Drops linearly dependent working rows.
+  void solveEqp(double mu, double lsq_tol) {
+    // G: reduced normals of the working set, QR with pivoting to find dependent rows.
+    const auto mw = static_cast<Index>(w.size());
+    for (Index j = 0; j < mw; ++j) reduce(w[static_cast<std::size_t>(j)], G.col(j).head(r));
+    rho = mw == 0 ? 0
+                  : dense::qr(G.topLeftCorner(r, mw), tauG.data(), permG.data(), normsG.data(),
+                              opt.rank_tolerance * row_scale, true);
+    if (rho < mw || mw > 0) {
+      // Reorder w like the QR columns and drop the dependent tail.
+      w_tmp.assign(w.begin(), w.end());
+      for (Index j = 0; j < mw; ++j) {
+        const Index gid = w_tmp[static_cast<std::size_t>(permG[j])];
+        if (j < rho) {
+          w[static_cast<std::size_t>(j)] = gid;
+        } else {
+          in_w[static_cast<std::size_t>(gid)] = 0;
+        }
+      }
+      w.resize(static_cast<std::size_t>(rho));
+    }
+    // Particular step qp with G qp = bound − c·x, and the nullspace Y of G.
+    qp.head(r).setZero();
+    for (Index j = 0; j < rho; ++j) {
+      const Index gid = w[static_cast<std::size_t>(j)];
+      qp[j] = bound(gid, side[static_cast<std::size_t>(gid)]) - cx[static_cast<std::size_t>(gid)];
+    }
+    if (rho > 0) {
+      auto Gb = G.topLeftCorner(r, mw);
+      dense::solveUpperTransposed(Gb, rho, qp.head(r));
+      dense::applyQ(Gb, tauG.data(), rho, qp.head(r));
+    }
+    const Index s = r - rho;
+    for (Index c = 0; c < s; ++c) {
+      auto yc = Y.col(c).head(r);
+      yc.setZero();
+      yc[rho + c] = 1.0;
+      if (rho > 0) dense::applyQ(G.topLeftCorner(r, mw), tauG.data(), rho, yc);
+    }
+    // Least squares over the free directions: active soft rows, then damping rows.
+    Index mb = 0;
+    for (std::size_t j = 0; j < soft.size(); ++j) {
+      const Index gid = soft[j];
+      const auto sg = side[static_cast<std::size_t>(gid)];
+      if (sg == kInside) continue;
+      const double t = bound(gid, sg);
+      if (s > 0) B.row(mb).head(s).noalias() = Mhat.col(static_cast<Index>(j)).head(r).transpose().lazyProduct(Y.topLeftCorner(r, s));
+      rhs_b[mb] = t - cx[static_cast<std::size_t>(gid)] - Mhat.col(static_cast<Index>(j)).head(r).dot(qp.head(r));
+      ++mb;
+    }
+    if (mu > 0.0 && s > 0) {
+      // μ²||x + Z q||² = μ²||Zᵀx + qp + Y v||² + const, and Y has orthonormal columns.
+      if (z_identity) {
+        zx.head(r) = x;
+      } else {
+        zx.head(r).noalias() = Z.leftCols(r).transpose().lazyProduct(x);
+      }
+      zx.head(r) += qp.head(r);
+      tmp.head(s).noalias() = Y.topLeftCorner(r, s).transpose().lazyProduct(zx.head(r));
+      B.block(mb, 0, s, s).setIdentity();
+      B.block(mb, 0, s, s) *= mu;
+      rhs_b.segment(mb, s) = -mu * tmp.head(s);
+      mb += s;
+    }
+    v.head(s).setZero();
+    if (s > 0 && mb > 0)
+      dense::minNormLeastSquares(B.topLeftCorner(mb, s), rhs_b.head(mb), lsq_tol, lsq, v.head(s));
+    q.head(r) = qp.head(r);
+    if (s > 0) q.head(r).noalias() += Y.topLeftCorner(r, s).lazyProduct(v.head(s));
+    if (z_identity) {
+      p = q;
+    } else {
+      p.noalias() = Z.leftCols(r).lazyProduct(q.head(r));
+    }
+    xhat = x + p;
+  }
+
+  // Lagrange multipliers of the working set at xhat: G λ = ∇f (reduced). Written into tmp.
+  void multipliers(double mu) {
+    g.head(r).setZero();
+    for (std::size_t j = 0; j < soft.size(); ++j) {
+      const Index gid = soft[j];
+      const auto sg = side[static_cast<std::size_t>(gid)];
+      if (sg == kInside) continue;
+      const double res = cx[static_cast<std::size_t>(gid)] - bound(gid, sg);
+      g.head(r) += res * Mhat.col(static_cast<Index>(j)).head(r);
+    }
+    if (mu > 0.0) {
+      if (z_identity) {
+        g.head(r) += mu * mu * x;
+      } else {
+        g.head(r).noalias() += (mu * mu) * Z.leftCols(r).transpose().lazyProduct(x);
+      }
+    }
+    if (rho == 0) return;
+    auto Gb = G.topLeftCorner(r, rho);
+    tmp.head(r) = g.head(r);
+    dense::applyQt(Gb, tauG.data(), rho, tmp.head(r));
+    dense::solveUpper(Gb, rho, tmp.head(r));
+  }
+
+  // Primal active-set method for one level. Returns false when the iteration budget ran out
+  // (x is then the last feasible iterate).
+  bool solveLevel(std::size_t k, double mu, int& iters) {
+    const bool warm = opt.warm_start;
+    // Soft rows: reduced normals, and sides (warm or from the violation at x).
+    double sscale = std::max(1.0, mu);
+    for (std::size_t j = 0; j < soft.size(); ++j) {
+      const Index gid = soft[j];
+      const auto ug = static_cast<std::size_t>(gid);
+      reduce(gid, Mhat.col(static_cast<Index>(j)).head(r));
+      sscale = std::max(sscale, rnorm[ug]);
+      const double c = cx[ug];
+      std::int8_t sd = kInside;
+      if (lo[ug] == hi[ug]) {
+        sd = kUpper;
+      } else if (c > hi[ug]) {
+        sd = kUpper;
+      } else if (c < lo[ug]) {
+        sd = kLower;
+      } else if (warm && k < warm_side.size() && j < warm_side[k].size()) {
+        const auto ws = warm_side[k][j];
+        if ((ws == kUpper && hi[ug] < kInf) || (ws == kLower && lo[ug] > -kInf)) sd = ws;
+      }
+      side[ug] = sd;
+    }
+    // Working set: warm rows that are still hard, independent (checked by the QR), ≤ r of them.
+    w.clear();
+    if (warm) {
+      for (std::size_t j = 0; j < warm_w[k].size() && static_cast<Index>(w.size()) < r; ++j) {
+        const Index gid = warm_w[k][j];
+        const auto ug = static_cast<std::size_t>(gid);
+        if (gid >= total || state[ug] != RowState::Hard || in_w[ug]) continue;
+        const auto sd = warm_w_side[k][j];
+        if (std::abs(bound(gid, sd)) == kInf) continue;
+        w.push_back(gid);
+        side[ug] = sd;
+        in_w[ug] = 1;
+      }
+    }
+    const double lsq_tol = opt.rank_tolerance * std::max(sscale, row_scale);
+    bool first = true;
+    bool ok = true;
+    int degenerate = 0;  // consecutive zero-length steps
+    bool bland = false;
+    while (true) {
+      if (r == 0) break;
+      if (iters >= opt.max_iterations) {
+        ok = false;
+        break;
+      }
+      ++iters;
+      solveEqp(mu, lsq_tol);
+      // Ratio test along p over inactive hard rows and inside soft rows. A row whose direction
+      // is below the rank threshold cannot block: the QR would drop it as dependent again.
+      const double pn = p.norm();
+      const double eps = 2.0 * opt.rank_tolerance * row_scale * pn;
+      // With the working set fixing every free direction (rho == r) the step only corrects
+      // rounding; treating it as a move would add dependent rows at alpha = 0 and cycle.
+      const bool zero_step = pn <= 1e-14 * (1.0 + x.norm()) || (!first && rho == r);
+      double alpha = 1.0;
+      Index block = -1;
+      std::int8_t block_side = kInside;
+      auto test = [&](Index gid) {
+        const auto ug = static_cast<std::size_t>(gid);
+        const double d = dot(gid, p);
+        cp[ug] = d;
+        if (zero_step) return;
+        // Bland's rule in degenerate runs: among zero-length blocks take the lowest row id.
+        auto take = [&](double a, std::int8_t sd) {
+          if (a < alpha || (bland && a <= 0.0 && alpha <= 0.0 && gid < block)) {
+            alpha = a;
+            block = gid;
+            block_side = sd;
+          }
+        };
+        if (d > eps && hi[ug] < kInf) {
+          take(std::max(0.0, (hi[ug] - cx[ug]) / d), kUpper);
+        } else if (d < -eps && lo[ug] > -kInf) {
+          take(std::max(0.0, (lo[ug] - cx[ug]) / d), kLower);
+        }
+      };
+      for (Index gid : hard) {
+        if (in_w[static_cast<std::size_t>(gid)]) {
+          cp[static_cast<std::size_t>(gid)] = dot(gid, p);
+        } else {
+          test(gid);
+        }
+      }
+      for (Index gid : soft) {
+        if (side[static_cast<std::size_t>(gid)] == kInside) {
+          test(gid);
+        } else {
+          cp[static_cast<std::size_t>(gid)] = dot(gid, p);
+        }
+      }
+      // Move.
+      for (Index gid : hard) cx[static_cast<std::size_t>(gid)] += alpha * cp[static_cast<std::size_t>(gid)];
+      for (Index gid : soft) cx[static_cast<std::size_t>(gid)] += alpha * cp[static_cast<std::size_t>(gid)];
+      if (alpha >= 1.0) {
+        x = xhat;
+      } else {
+        x += alpha * p;
+      }
+      degenerate = (block >= 0 && alpha <= 0.0) ? degenerate + 1 : 0;
+      bland = bland || degenerate > 2;
+      if (block >= 0) {
+        const auto ub = static_cast<std::size_t>(block);
+        if (first) {
+          // A warm working set need not be tight short of xhat: keep only the tight rows.
+          std::size_t keep = 0;
+          for (Index gid : w) {
+            const auto ug = static_cast<std::size_t>(gid);
+            const double b = bound(gid, side[ug]);
+            if (std::abs(cx[ug] - b) <= feasTol(gid, b)) {
+              w[keep++] = gid;
+            } else {
+              in_w[ug] = 0;
+            }
+          }
+          w.resize(keep);
+        }
+        if (state[ub] == RowState::Hard) {
+          w.push_back(block);
+          in_w[ub] = 1;
+          side[ub] = block_side;
+        } else {
+          side[ub] = block_side;
+        }
+        first = false;
+        continue;
+      }
+      first = false;
+      // At the sub-problem minimiser: optimal unless a multiplier has the wrong sign.
+      multipliers(mu);
+      const double dual_tol = 1e-10 * std::max(1.0, g.head(r).lpNorm<Eigen::Infinity>());
+      double worst = 0.0;
+      Index worst_gid = -1;
+      for (Index j = 0; j < rho; ++j) {
+        const Index gid = w[static_cast<std::size_t>(j)];
+        const auto sd = side[static_cast<std::size_t>(gid)];
+        const double lam = tmp[j] * (sd == kUpper ? 1.0 : -1.0);  // > 0 means wrong sign
+        const double score = lam * rnorm[static_cast<std::size_t>(gid)];
+        if (score > dual_tol && (bland ? (worst_gid < 0 || gid < worst_gid) : score > worst)) {
+          worst = score;
+          worst_gid = gid;
+        }
+      }
+      for (Index gid : soft) {
+        const auto ug = static_cast<std::size_t>(gid);
+        const auto sd = side[ug];
+        if (sd == kInside || lo[ug] == hi[ug]) continue;
+        const double b = bound(gid, sd);
+        const double wv = (cx[ug] - b) * (sd == kUpper ? -1.0 : 1.0);  // > 0 means wrong sign
+        const double score = wv * std::max(1.0, rnorm[ug]);
+        if (wv > feasTol(gid, b) && (bland ? (worst_gid < 0 || gid < worst_gid) : score > worst)) {
+          worst = score;
+          worst_gid = gid;
+        }
+      }
+      if (worst_gid < 0) break;
+      const auto uw = static_cast<std::size_t>(worst_gid);
+      if (state[uw] == RowState::Hard) {
+        in_w[uw] = 0;
+        w.erase(std::find(w.begin(), w.end(), worst_gid));
+      } else {
+        const double c = cx[uw];
+        side[uw] = c > hi[uw] ? kUpper : (c < lo[uw] ? kLower : kInside);
+      }
+    }
+    // Remember the working set for the next solve.
+    if (k < warm_side.size()) {
+      for (std::size_t j = 0; j < soft.size() && j < warm_side[k].size(); ++j)
+        warm_side[k][j] = side[static_cast<std::size_t>(soft[j])];
+      warm_w[k].clear();
+      warm_w_side[k].clear();
+      for (Index gid : w) {
+        if (warm_w[k].size() >= static_cast<std::size_t>(n)) break;
+        warm_w[k].push_back(gid);
+        warm_w_side[k].push_back(side[static_cast<std::size_t>(gid)]);
+      }
+    }
+    for (Index gid : w) in_w[static_cast<std::size_t>(gid)] = 0;
+    w.clear();
+    return ok;
+  }
+
+  // After level k: freeze equality rows and violated rows at their values (nullspace update),
+  // keep satisfied inequality rows as hard constraints for the levels below.
+  void freezeLevel() {
+    frozen_new.clear();
+    double fscale = 1.0;
+    for (Index gid : soft) {
+      const auto ug = static_cast<std::size_t>(gid);
+      const double c = cx[ug];
+      const double viol = violation(c, lo[ug], hi[ug]);
+      if (lo[ug] == hi[ug] || std::abs(viol) > feasTol(gid, viol > 0 ? hi[ug] : lo[ug])) {
+        state[ug] = RowState::Frozen;
+        frozen_new.push_back(gid);
+        fscale = std::max(fscale, rnorm[ug]);
+      } else {
+        state[ug] = RowState::Hard;
+        lo[ug] = std::min(lo[ug], c);
+        hi[ug] = std::max(hi[ug], c);
+        hard.push_back(gid);
+      }
+    }
+    if (frozen_new.empty() || r == 0) return;
+    const auto f = static_cast<Index>(frozen_new.size());
+    // G is free here; use it for the reduced frozen rows (r × f).
+    for (Index j = 0; j < f; ++j) reduce(frozen_new[static_cast<std::size_t>(j)], G.col(j).head(r));
+    auto Gb = G.topLeftCorner(r, f);
+    const Index rk = dense::qr(Gb, tauG.data(), permG.data(), normsG.data(), opt.rank_tolerance * std::max(fscale, row_scale), true);
+    if (rk == 0) return;
+    const Index s = r - rk;
+    for (Index c = 0; c < s; ++c) {
+      auto yc = Y.col(c).head(r);
+      yc.setZero();
+      yc[rk + c] = 1.0;
+      dense::applyQ(Gb, tauG.data(), rk, yc);
+    }
+    if (z_identity) {
+      Z.leftCols(s) = Y.topLeftCorner(n, s);
+      z_identity = false;
+    } else {
+      Ztmp.leftCols(s).noalias() = Z.leftCols(r).lazyProduct(Y.topLeftCorner(r, s));
+      Z.leftCols(s) = Ztmp.leftCols(s);
+    }
+    r = s;
+  }
+
+  void fillResults(const HqpProblem& prob, HqpSolution& sol) {
+    for (std::size_t k = 0; k < prob.levels.size(); ++k) {
+      const Level& lv = prob.levels[k];
+      auto& res = sol.levels[k];
+      res.active.clear();
+      double ss = 0.0;
+      for (Index i = 0; i < lv.rows(); ++i) {
+        const auto gid = static_cast<std::size_t>(offset[k] + i);
+        if (state[gid] == RowState::Dropped) continue;
+        const double l = lv.lower(i), u = lv.upper(i);
+        const double c = lv.row(i).dot(sol.x);
+        const double vv = violation(c, l, u);
+        ss += vv * vv;
+        const double tl = opt.feasibility_tolerance * std::max(1.0, rnorm[gid]) * std::max(1.0, std::abs(c));
+        if (l == u) {
+          res.active.push_back({i, Side::Equal});
+        } else if (c >= u - tl) {
+          res.active.push_back({i, Side::Upper});
+        } else if (c <= l + tl) {
+          res.active.push_back({i, Side::Lower});
+        }
+      }
+      res.residual_norm = std::sqrt(ss);
+    }
+  }
+
+  Status solve(const HqpProblem& prob, HqpSolution& sol) {
+    const std::size_t L = prob.levels.size();
+    bool shape_ok = prob.n_vars == n && L == cap.size() && sol.levels.size() == L &&
+                    sol.x.size() == n;
+    for (std::size_t k = 0; shape_ok && k < L; ++k)
+      shape_ok = prob.levels[k].numVars() == n && prob.levels[k].capacity() <= cap[k];
+    sol.iterations = 0;
+    if (!shape_ok) {
+      if (sol.x.size() == n) sol.x.setZero();
+      sol.status = Status::InvalidInput;
+      return sol.status;
+    }
+    const bool rejected = loadRows(prob, sol);
+    // Warm start is per row index; a changed row count invalidates that level's memory.
+    for (std::size_t k = 0; k < L; ++k) {
+      if (warm_rows[k] != prob.levels[k].rows()) {
+        std::fill(warm_side[k].begin(), warm_side[k].end(), kInside);
+        warm_rows[k] = prob.levels[k].rows();
+      }
+    }
+    hard.clear();
+    r = n;
+    z_identity = true;
+    x.setZero();
+    int iters = 0;
+    bool ok = true;
+    sol.levels_solved = 0;
+    for (std::size_t k = 0; k < L && ok; ++k) {
+      soft.clear();
+      for (Index i = 0; i < prob.levels[k].rows(); ++i) {
+        const Index gid = offset[k] + i;
+        const auto ug = static_cast<std::size_t>(gid);
+        if (state[ug] != RowState::Pending) continue;
+        state[ug] = RowState::Soft;
+        soft.push_back(gid);
+        cx[ug] = dot(gid, x);
+      }
+      for (Index gid : hard) cx[static_cast<std::size_t>(gid)] = dot(gid, x);
+      double mu = prob.levels[k].damping;
+      mu = std::isfinite(mu) && mu > 0.0 ? std::min(mu, kMaxDamping) : 0.0;
+      if (!soft.empty()) {
+        ok = solveLevel(k, mu, iters);
+        if (ok) freezeLevel();
+      }
+      if (ok) sol.levels_solved = static_cast<int>(k) + 1;
+    }
+    if (ok && r > 0) {
+      // Tie-break: minimum ||x|| over what the levels left free.
+      soft.clear();
+      for (Index gid : hard) cx[static_cast<std::size_t>(gid)] = dot(gid, x);
+      ok = solveLevel(L, 1.0, iters);
+    }
+    sol.iterations = iters;
+    if (!x.allFinite()) {
+      sol.x.setZero();
+      sol.status = Status::NumericalFailure;
+    } else {
+      sol.x = x;
+      sol.status = !ok ? Status::MaxIterations : (rejected ? Status::RowsRejected : Status::Solved);
+    }
+    fillResults(prob, sol);
+    return sol.status;
+  }
+};
+
+HqpSolver::HqpSolver(HqpOptions options) : options_(options), impl_(std::make_unique<Impl>()) {}
+HqpSolver::~HqpSolver() = default;
+HqpSolver::HqpSolver(HqpSolver&&) noexcept = default;
+HqpSolver& HqpSolver::operator=(HqpSolver&&) noexcept = default;
+
+void HqpSolver::reserve(const HqpProblem& shape) {
+  impl_->reserve(shape);
+}
+
+HqpSolution HqpSolver::makeSolution() const {
+  HqpSolution sol;
+  sol.x = VectorXd::Zero(impl_->n);
+  sol.levels.resize(impl_->cap.size());
+  for (std::size_t k = 0; k < impl_->cap.size(); ++k) {
+    sol.levels[k].active.reserve(static_cast<std::size_t>(impl_->cap[k]));
+    sol.levels[k].rejected_rows.reserve(static_cast<std::size_t>(impl_->cap[k]));
+  }
+  return sol;
+}
+
+Status HqpSolver::solve(const HqpProblem& problem, HqpSolution& sol) noexcept {
+  impl_->opt = options_;
+  return impl_->solve(problem, sol);
+}
+
+void HqpSolver::resetWarmStart() noexcept {
+  impl_->resetWarm();
+}
+
+}  // namespace capstack::solver
