@@ -31,9 +31,11 @@ find_package(urdfdom REQUIRED)
 find_package(tinyxml2 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(Boost 1.74 REQUIRED)
 
 add_subdirectory(core)
 add_subdirectory(apps)
+add_subdirectory(server)
 
 if(CAPSTACK_BUILD_TESTS)
   enable_testing()

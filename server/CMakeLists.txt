@@ -1,0 +1,35 @@
+# capstack-server: control loop thread + HTTP/WebSocket API (docs/server.md, docs/protocol.md).
+# Boost.Beast/Asio are header-only in Boost 1.74.
+
+# The command parser has no dependency on the core, so the fuzz target can build it alone.
+add_library(capstack_server_protocol STATIC src/protocol/command.cpp)
+target_include_directories(capstack_server_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(capstack_server_protocol PUBLIC nlohmann_json::nlohmann_json PRIVATE capstack_warnings)
+
+add_executable(capstack-server
+  src/main.cpp
+  src/config/options.cpp
+  src/loop/control_loop.cpp
+  src/state/metrics.cpp
+  src/protocol/state_json.cpp
+  src/net/hub.cpp
+  src/net/listener.cpp
+  src/net/http_session.cpp
+  src/net/websocket_session.cpp
+  src/net/static_files.cpp)
+# GCC's middle end reports -Wnull-dereference inside inlined Asio code, where system-header
+# suppression does not reach; our own code keeps the warning through the other TUs.
+set_source_files_properties(src/main.cpp src/net/hub.cpp src/net/listener.cpp src/net/http_session.cpp
+  src/net/websocket_session.cpp bench/server_bench.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)
+target_link_libraries(capstack-server PRIVATE capstack_server_protocol capstack_core capstack_warnings Boost::headers Threads::Threads)
+target_compile_definitions(capstack-server PRIVATE CAPSTACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}" BOOST_BEAST_USE_STD_STRING_VIEW)
+
+if(CAPSTACK_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/server_bench.cpp)
+  add_executable(capstack-server-bench bench/server_bench.cpp)
+  target_link_libraries(capstack-server-bench PRIVATE capstack_warnings Boost::headers Threads::Threads)
+  target_compile_definitions(capstack-server-bench PRIVATE BOOST_BEAST_USE_STD_STRING_VIEW)
+endif()
+
+if(CAPSTACK_BUILD_TESTS AND EXISTS ${PROJECT_SOURCE_DIR}/tests/api/test_server.py)
+  add_subdirectory(${PROJECT_SOURCE_DIR}/tests/api ${CMAKE_CURRENT_BINARY_DIR}/api-tests)
+endif()

@@ -1,0 +1,148 @@
+#include "config/options.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+
+#ifndef CAPSTACK_SOURCE_DIR
+#define CAPSTACK_SOURCE_DIR "."
+#endif
+
+namespace capstack::server {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+double positive(const std::string& what, double v, double max) {
+  if (!std::isfinite(v) || v <= 0.0 || v > max)
+    throw std::invalid_argument(what + ": must be in (0, " + std::to_string(static_cast<long long>(max)) + "]");
+  return v;
+}
+
+double parseNumber(const std::string& what, const std::string& text) {
+  std::size_t used = 0;
+  double v = 0.0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    throw std::invalid_argument(what + ": expected a number, got '" + text + "'");
+  }
+  if (used != text.size()) throw std::invalid_argument(what + ": expected a number, got '" + text + "'");
+  return v;
+}
+
+void set(ServerOptions& o, const std::string& key, const std::string& value) {
+  const std::string what = "--" + key;
+  if (key == "scenario") o.scenario = value;
+  else if (key == "bind") o.bind = value;
+  else if (key == "port") {
+    const double p = parseNumber(what, value);
+    if (p < 0 || p > 65535 || p != std::floor(p)) throw std::invalid_argument(what + ": must be an integer in [0, 65535]");
+    o.port = static_cast<std::uint16_t>(p);
+  } else if (key == "rate") o.rate = positive(what, parseNumber(what, value), 10000);
+  else if (key == "stream-rate") o.stream_rate = positive(what, parseNumber(what, value), 1000);
+  else if (key == "token") o.token = value;
+  else if (key == "allow-origin") o.allow_origins.push_back(value);
+  else if (key == "web-root") o.web_root = value;
+  else if (key == "max-message-bytes") {
+    const double v = positive(what, parseNumber(what, value), 64.0 * 1024 * 1024);
+    if (v < 256) throw std::invalid_argument(what + ": must be at least 256");
+    o.max_message_bytes = static_cast<std::size_t>(v);
+  } else if (key == "lease-timeout") o.lease_timeout = positive(what, parseNumber(what, value), 3600);
+  else if (key == "max-commands-per-second") o.max_commands_per_second = positive(what, parseNumber(what, value), 1e6);
+  else if (key == "io-threads") o.io_threads = static_cast<int>(positive(what, parseNumber(what, value), 64));
+  else throw std::invalid_argument("unknown option --" + key + " (see --help)");
+}
+
+std::string scalarText(const std::string& key, const json& v) {
+  if (v.is_string()) return v.get<std::string>();
+  if (v.is_number()) return v.dump();
+  throw std::invalid_argument("config key '" + key + "': expected a string or a number");
+}
+
+void loadConfig(ServerOptions& o, const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument("--config: cannot open '" + path + "'");
+  json doc;
+  try {
+    doc = json::parse(in);
+  } catch (const json::exception& e) {
+    throw std::invalid_argument("--config '" + path + "': " + e.what());
+  }
+  if (!doc.is_object()) throw std::invalid_argument("--config '" + path + "': expected a JSON object");
+  const fs::path base = fs::path(path).parent_path();
+  for (const auto& [k, v] : doc.items()) {
+    std::string key = k;
+    for (char& ch : key)
+      if (ch == '_') ch = '-';
+    if (key == "allow-origins" || key == "allow-origin") {
+      if (!v.is_array()) throw std::invalid_argument("config key '" + k + "': expected an array of strings");
+      for (const auto& item : v) set(o, "allow-origin", scalarText(k, item));
+    } else if (key == "scenario" || key == "web-root") {
+      // Relative paths in the config file are relative to the file.
+      fs::path p = scalarText(k, v);
+      set(o, key, (p.is_relative() ? base / p : p).string());
+    } else {
+      set(o, key, scalarText(k, v));
+    }
+  }
+}
+
+}  // namespace
+
+std::string usage(const char* argv0) {
+  return std::string("usage: ") + argv0 +
+         " [--config FILE] [--scenario FILE] [--bind ADDR] [--port N] [--rate HZ] [--stream-rate HZ]\n"
+         "       [--token TOKEN] [--allow-origin ORIGIN]... [--web-root DIR] [--max-message-bytes N]\n"
+         "       [--lease-timeout S] [--max-commands-per-second N] [--io-threads N]\n"
+         "Flags also accept --flag=value. See docs/server.md.\n";
+}
+
+ServerOptions parseOptions(int argc, char** argv, bool& help) {
+  help = false;
+  std::vector<std::pair<std::string, std::string>> flags;
+  std::string config;
+  for (int i = 1; i < argc; ++i) {
+    std::string arg = argv[i];
+    if (arg == "--help" || arg == "-h") {
+      help = true;
+      return {};
+    }
+    if (arg.rfind("--", 0) != 0) throw std::invalid_argument("unexpected argument '" + arg + "' (see --help)");
+    arg = arg.substr(2);
+    std::string value;
+    if (const auto eq = arg.find('='); eq != std::string::npos) {
+      value = arg.substr(eq + 1);
+      arg = arg.substr(0, eq);
+    } else {
+      if (i + 1 >= argc) throw std::invalid_argument("--" + arg + ": missing value");
+      value = argv[++i];
+    }
+    if (arg == "config") config = value;
+    else flags.emplace_back(arg, value);
+  }
+  ServerOptions o;
+  if (!config.empty()) loadConfig(o, config);
+  bool origins_from_flags = false;
+  for (const auto& [k, v] : flags) {
+    if (k == "allow-origin" && !origins_from_flags) {
+      o.allow_origins.clear();  // flags replace the config file's list
+      origins_from_flags = true;
+    }
+    set(o, k, v);
+  }
+  const fs::path source = CAPSTACK_SOURCE_DIR;
+  if (o.scenario.empty()) o.scenario = (source / "models/reemh/scenario.json").string();
+  if (o.web_root.empty()) o.web_root = fs::is_directory(source / "web/dist") ? (source / "web/dist").string() : (source / "web").string();
+  // A relative path that does not exist from the working directory is taken from the source tree.
+  for (std::string* p : {&o.scenario, &o.web_root})
+    if (fs::path(*p).is_relative() && !fs::exists(*p) && fs::exists(source / *p)) *p = (source / *p).string();
+  if (o.stream_rate > o.rate) throw std::invalid_argument("--stream-rate must not exceed --rate");
+  return o;
+}
+
+}  // namespace capstack::server

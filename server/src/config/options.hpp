@@ -1,0 +1,31 @@
+#pragma once
+// Server options: defaults, a JSON config file (--config) and command-line flags, in that order
+// of precedence (docs/server.md).
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace capstack::server {
+
+struct ServerOptions {
+  std::string scenario;  // default: <source dir>/models/reemh/scenario.json
+  std::string bind = "127.0.0.1";
+  std::uint16_t port = 8080;  // 0: any free port (printed)
+  double rate = 500.0;        // control rate [Hz]
+  double stream_rate = 60.0;  // state frames [Hz]
+  std::string token;          // operator token; empty: none required
+  std::vector<std::string> allow_origins;
+  std::string web_root;       // default: <source dir>/web/dist if it exists, else <source dir>/web
+  std::size_t max_message_bytes = 65536;
+  double lease_timeout = 0.2;             // [s]
+  double max_commands_per_second = 500.0; // per client; bursts of twice that
+  int io_threads = 2;
+};
+
+// Throws std::invalid_argument with a message naming the flag or config key. Sets `help` for
+// --help (the caller prints usage()).
+ServerOptions parseOptions(int argc, char** argv, bool& help);
+std::string usage(const char* argv0);
+
+}  // namespace capstack::server

@@ -1,0 +1,144 @@
+#pragma once
+// The control loop: owns the controller and the robot, runs on its own thread at a fixed rate on
+// steady_clock, applies queued commands between ticks and publishes a snapshot after each tick.
+// Other threads only use submit(), sessionClosed(), the snapshot buffer, takeOutbox() and the
+// published documents.
+
+#include "loop/robot.hpp"
+#include "protocol/command.hpp"
+#include "state/metrics.hpp"
+#include "state/snapshot.hpp"
+
+#include "capstack/controller/controller.hpp"
+#include "capstack/scenario/scenario.hpp"
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace capstack::server {
+
+using SharedText = std::shared_ptr<const std::string>;
+
+// A message for one session, or for every session subscribed to events (session 0).
+struct Outgoing {
+  std::uint64_t session = 0;
+  SharedText text;
+};
+
+struct LoopOptions {
+  double rate = 500.0;          // Hz
+  double stream_rate = 60.0;    // Hz
+  double lease_timeout = 0.2;   // s
+  std::size_t queue_capacity = 1024;
+  bool token_required = false;
+  std::string token;
+};
+
+class ControlLoop {
+ public:
+  using Clock = std::chrono::steady_clock;
+
+  ControlLoop(const scenario::Scenario& scenario, std::unique_ptr<controller::Controller> controller,
+              std::unique_ptr<Robot> robot, LoopOptions options, Metrics& metrics);
+  ~ControlLoop();
+  ControlLoop(const ControlLoop&) = delete;
+  ControlLoop& operator=(const ControlLoop&) = delete;
+
+  void start();
+  void stop();
+  bool running() const { return running_.load(); }
+  std::uint64_t ticks() const { return ticks_.load(std::memory_order_relaxed); }
+
+  // Network side. False when the queue is full (the caller answers "busy").
+  bool submit(std::uint64_t session, protocol::Message message);
+  void sessionClosed(std::uint64_t session);
+
+  // Publisher side. wakeups() changes whenever a state frame is due or the outbox has messages.
+  SnapshotBuffer& snapshots() { return snapshots_; }
+  std::atomic<std::uint64_t>& wakeups() { return wakeups_; }
+  std::uint64_t framesDue() const { return frames_due_.load(std::memory_order_acquire); }
+  void takeOutbox(std::vector<Outgoing>& into);
+  // Wakes a waiting publisher (for shutdown).
+  void poke();
+
+  // /api/model, rebuilt by the loop after stack or pair edits.
+  SharedText modelDocument() const;
+  // The static part of hello: scenario, robot, counts (the stack as at startup).
+  const nlohmann::json& modelSummary() const { return summary_; }
+  const std::vector<std::string>& pairNames() const { return pair_names_; }
+  const LoopOptions& options() const { return options_; }
+
+ private:
+  struct Incoming {
+    std::uint64_t session = 0;
+    std::optional<protocol::Message> message;  // nullopt: the session closed
+  };
+  struct ObjectMeta {
+    Clock::time_point updated;
+    double ttl = 0.0;
+    bool stale = false;
+  };
+  struct Reply;
+
+  void run();
+  void applyCommands(Clock::time_point now);
+  void apply(std::uint64_t session, const protocol::Message& m, Clock::time_point now);
+  nlohmann::json execute(std::uint64_t session, const protocol::Command& c, Clock::time_point now);
+  void checkLease(Clock::time_point now);
+  void checkObjects(Clock::time_point now);
+  void lapse(const char* reason);
+  void renew(Clock::time_point now);
+  void holdTargets();
+  void fillSnapshot(Snapshot& s, double jitter);
+  void sizeSnapshot(Snapshot& s);
+  void rebuildModelDocument();
+  void event(nlohmann::json e);
+  void send(std::uint64_t session, const nlohmann::json& j);
+  nlohmann::json stackJson() const;
+
+  const scenario::Scenario& scenario_;
+  std::unique_ptr<controller::Controller> controller_;
+  std::unique_ptr<Robot> robot_;
+  LoopOptions options_;
+  Metrics& metrics_;
+  double period_;
+  nlohmann::json summary_;
+  std::vector<std::string> pair_names_;
+
+  std::thread thread_;
+  std::atomic<bool> running_{false}, stop_{false};
+  std::atomic<std::uint64_t> ticks_{0};
+
+  std::mutex queue_mutex_;
+  std::vector<Incoming> queue_, draining_;
+
+  std::mutex outbox_mutex_;
+  std::vector<Outgoing> outbox_;
+  std::atomic<std::uint64_t> wakeups_{0}, frames_due_{0};
+
+  mutable std::mutex model_mutex_;
+  SharedText model_doc_;
+  std::uint64_t model_version_ = 0;
+  bool model_dirty_ = true;
+
+  SnapshotBuffer snapshots_;
+  std::vector<std::uint8_t> pair_active_;
+  Eigen::VectorXd q_measured_;
+
+  // Control-thread state.
+  std::uint64_t operator_ = 0;
+  Clock::time_point last_keepalive_{};
+  bool lapsed_ = false, watchdog_hold_ = false, estop_ = false;
+  std::map<std::string, ObjectMeta> object_meta_;
+  double time_ = 0.0;
+};
+
+}  // namespace capstack::server

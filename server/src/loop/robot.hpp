@@ -1,0 +1,35 @@
+#pragma once
+// The robot behind the control loop. Each tick the loop asks the robot for its measured joint
+// positions (a real driver), runs the controller, then hands the robot the commanded positions
+// and velocities. The simulated kinematic robot measures nothing: the controller's own
+// integration q += q̇ Δt is the simulation.
+
+#include <Eigen/Core>
+
+#include <string>
+
+namespace capstack::server {
+
+class Robot {
+ public:
+  virtual ~Robot() = default;
+  virtual std::string name() const = 0;
+  // True for the simulation: reset and set_joint_positions are allowed.
+  virtual bool simulated() const = 0;
+  // Called before every tick on the control thread. Fill q (size nq, preallocated) with the
+  // measured joint positions and return true, or return false to keep the controller's q.
+  // Must not block for long: it runs inside the control period.
+  virtual bool read(Eigen::VectorXd& q) = 0;
+  // Called after every tick with the controller's new q and q̇ (q̇ = 0 while held).
+  virtual void write(const Eigen::VectorXd& q, const Eigen::VectorXd& qdot) = 0;
+};
+
+class SimulatedRobot final : public Robot {
+ public:
+  std::string name() const override { return "simulated kinematic robot"; }
+  bool simulated() const override { return true; }
+  bool read(Eigen::VectorXd& /*q*/) override { return false; }
+  void write(const Eigen::VectorXd& /*q*/, const Eigen::VectorXd& /*qdot*/) override {}
+};
+
+}  // namespace capstack::server

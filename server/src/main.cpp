@@ -1,0 +1,116 @@
+// capstack-server: the teleoperation server. Loads a scenario, runs the control loop on its own
+// thread and serves the dashboard, the HTTP API and the WebSocket API (docs/server.md).
+#include "config/options.hpp"
+#include "loop/control_loop.hpp"
+#include "net/hub.hpp"
+#include "net/listener.hpp"
+
+#include "capstack/scenario/scenario.hpp"
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/signal_set.hpp>
+#include <boost/asio/steady_timer.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <exception>
+#include <functional>
+#include <memory>
+#include <thread>
+#include <vector>
+
+using namespace capstack;
+using namespace capstack::server;
+namespace net = boost::asio;
+
+int main(int argc, char** argv) {
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
+  ServerOptions options;
+  try {
+    bool help = false;
+    options = parseOptions(argc, argv, help);
+    if (help) {
+      std::fputs(usage(argv[0]).c_str(), stdout);
+      return 0;
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "capstack-server: %s\n%s", e.what(), usage(argv[0]).c_str());
+    return 2;
+  }
+  try {
+    const scenario::Scenario scenario = scenario::loadScenario(options.scenario);
+    auto controller = scenario::buildController(scenario);
+    const auto& cm = controller->collisions();
+    std::printf("capstack-server: scenario '%s' (%s)\n", scenario.name.c_str(), options.scenario.c_str());
+    std::printf("  robot '%s': %d joints, %zu links, %zu capsules\n", scenario.model.name.c_str(), scenario.model.nq,
+                scenario.model.links.size(), cm.capsules().size());
+    std::printf("  collision pairs: %d self, %d object (%zu object slots)\n", cm.selfPairCount(),
+                cm.pairCount() - cm.selfPairCount(), cm.objects().size());
+    for (int l = 0; l < controller->stack().levelCount(); ++l)
+      for (const auto& t : controller->stack().level(l)) std::printf("  stack level %d: %s (%s)\n", l, t->name().c_str(), t->kind());
+    for (const auto& n : scenario.notes) std::printf("  note: %s\n", n.c_str());
+
+    Metrics metrics;
+    metrics.configured_rate = options.rate;
+    LoopOptions lo;
+    lo.rate = options.rate;
+    lo.stream_rate = options.stream_rate;
+    lo.lease_timeout = options.lease_timeout;
+    lo.token_required = !options.token.empty();
+    lo.token = options.token;
+    auto robot = std::make_unique<SimulatedRobot>();
+    std::printf("  robot interface: %s; control %.0f Hz, stream %.0f Hz, lease %.3f s, operator token %s\n",
+                robot->name().c_str(), options.rate, options.stream_rate, options.lease_timeout,
+                options.token.empty() ? "not required" : "required");
+    ControlLoop loop(scenario, std::move(controller), std::move(robot), lo, metrics);
+
+    net::io_context ioc(options.io_threads);
+    Hub hub(loop, metrics, options);
+    const auto address = net::ip::make_address(options.bind);
+    auto listener = std::make_shared<Listener>(ioc, net::ip::tcp::endpoint(address, options.port), hub);
+    const auto endpoint = listener->endpoint();
+
+    loop.start();
+    hub.startPublisher();
+    listener->run();
+    std::printf("  web root: %s\n", options.web_root.c_str());
+    const std::string host = endpoint.address().is_v6() ? "[" + endpoint.address().to_string() + "]" : endpoint.address().to_string();
+    std::printf("capstack-server: listening on http://%s:%u/ (WebSocket ws://%s:%u/ws)\n", host.c_str(), endpoint.port(),
+                host.c_str(), endpoint.port());
+
+    // Shutdown: close every WebSocket with a close frame, then stop once they are gone (or after
+    // a grace period for clients that do not answer).
+    net::signal_set signals(ioc, SIGINT, SIGTERM);
+    net::steady_timer grace(ioc);
+    auto deadline = std::chrono::steady_clock::now();
+    std::function<void()> wait_for_sessions = [&] {
+      if (hub.sessionCount() == 0 || std::chrono::steady_clock::now() >= deadline) {
+        ioc.stop();
+        return;
+      }
+      grace.expires_after(std::chrono::milliseconds(10));
+      grace.async_wait([&](boost::system::error_code) { wait_for_sessions(); });
+    };
+    signals.async_wait([&](boost::system::error_code ec, int signal) {
+      if (ec) return;
+      std::printf("capstack-server: signal %d, shutting down\n", signal);
+      listener->stop();
+      hub.closeAll();
+      deadline = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+      wait_for_sessions();
+    });
+
+    std::vector<std::thread> threads;
+    for (int i = 1; i < options.io_threads; ++i) threads.emplace_back([&] { ioc.run(); });
+    ioc.run();
+    for (auto& t : threads) t.join();
+    hub.stopPublisher();
+    loop.stop();
+    std::printf("capstack-server: stopped after %llu ticks, %llu overruns\n",
+                static_cast<unsigned long long>(metrics.ticks.load()), static_cast<unsigned long long>(metrics.overruns.load()));
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "capstack-server: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,171 @@
+#include "net/http_session.hpp"
+
+#include "net/static_files.hpp"
+#include "net/websocket_session.hpp"
+
+#include <boost/asio/dispatch.hpp>
+#include <boost/beast/websocket.hpp>
+
+#include <chrono>
+
+namespace capstack::server {
+
+namespace net = boost::asio;
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace websocket = beast::websocket;
+using tcp = net::ip::tcp;
+using Request = http::request<http::string_body>;
+
+namespace {
+
+constexpr std::string_view kFallbackIndex = R"(<!doctype html>
+<html><head><meta charset="utf-8"><title>capstack</title></head>
+<body><h1>capstack-server</h1>
+<p>The dashboard is not built into the web root. Endpoints: <a href="/api/model">/api/model</a>,
+<a href="/api/state">/api/state</a>, <a href="/healthz">/healthz</a>, <a href="/metrics">/metrics</a>,
+WebSocket <code>/ws</code> (docs/protocol.md).</p></body></html>
+)";
+
+http::response<http::string_body> textResponse(const Request& req, http::status status, std::string_view type, std::string body) {
+  http::response<http::string_body> res{status, req.version()};
+  res.set(http::field::server, "capstack-server");
+  res.set(http::field::content_type, type);
+  res.set(http::field::cache_control, "no-store");
+  res.keep_alive(req.keep_alive());
+  res.body() = std::move(body);
+  res.prepare_payload();
+  if (req.method() == http::verb::head) res.body().clear();  // Content-Length stays that of GET
+  return res;
+}
+
+std::string_view pathOf(std::string_view target) {
+  const auto q = target.find('?');
+  return q == std::string_view::npos ? target : target.substr(0, q);
+}
+
+}  // namespace
+
+HttpSession::HttpSession(tcp::socket&& socket, Hub& hub) : stream_(std::move(socket)), hub_(hub) {}
+
+void HttpSession::run() { net::dispatch(stream_.get_executor(), beast::bind_front_handler(&HttpSession::doRead, shared_from_this())); }
+
+void HttpSession::doRead() {
+  parser_.emplace();
+  parser_->body_limit(64 * 1024);
+  parser_->header_limit(16 * 1024);
+  stream_.expires_after(std::chrono::seconds(30));
+  http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&HttpSession::onRead, shared_from_this()));
+}
+
+bool HttpSession::originAllowed(const Request& req) const {
+  const auto origin = req[http::field::origin];
+  if (origin.empty()) return true;  // not a browser
+  const auto host = req[http::field::host];
+  if (!host.empty() && (origin == "http://" + std::string(host) || origin == "https://" + std::string(host))) return true;
+  for (const auto& allowed : hub_.options().allow_origins)
+    if (allowed == "*" || allowed == origin) return true;
+  return false;
+}
+
+void HttpSession::onRead(beast::error_code ec, std::size_t /*bytes*/) {
+  if (ec == http::error::end_of_stream) return doClose();
+  if (ec) {
+    if (ec == http::error::body_limit || ec == http::error::header_limit) {
+      Request dummy;
+      dummy.version(11);
+      dummy.keep_alive(false);
+      return send(textResponse(dummy, http::status::payload_too_large, "text/plain", "request too large\n"));
+    }
+    return;
+  }
+  Request& req = parser_->get();
+  if (websocket::is_upgrade(req)) {
+    if (pathOf(req.target()) != "/ws")
+      return send(textResponse(req, http::status::not_found, "text/plain", "WebSocket endpoint is /ws\n"));
+    if (!originAllowed(req))
+      return send(textResponse(req, http::status::forbidden, "text/plain", "origin not allowed\n"));
+    if (hub_.shuttingDown())
+      return send(textResponse(req, http::status::service_unavailable, "text/plain", "shutting down\n"));
+    stream_.expires_never();
+    std::make_shared<WebSocketSession>(stream_.release_socket(), hub_)->run(parser_->release());
+    return;
+  }
+  handle(req);
+}
+
+void HttpSession::handle(Request& req) {
+  if (req.method() != http::verb::get && req.method() != http::verb::head) {
+    auto res = textResponse(req, http::status::method_not_allowed, "text/plain", "only GET and HEAD\n");
+    res.set(http::field::allow, "GET, HEAD");
+    return send(std::move(res));
+  }
+  const std::string_view path = pathOf(req.target());
+  if (path == "/healthz") {
+    const bool ok = hub_.loop().running();
+    return send(textResponse(req, ok ? http::status::ok : http::status::service_unavailable, "application/json",
+                             std::string(R"({"status":")") + (ok ? "ok" : "stopped") + R"(","tick":)" +
+                                 std::to_string(hub_.loop().ticks()) + R"(,"clients":)" +
+                                 std::to_string(hub_.sessionCount()) + "}\n"));
+  }
+  if (path == "/metrics")
+    return send(textResponse(req, http::status::ok, "text/plain; version=0.0.4; charset=utf-8", hub_.metrics().render()));
+  if (path == "/api/model") {
+    const auto doc = hub_.loop().modelDocument();
+    return send(textResponse(req, http::status::ok, "application/json", doc ? *doc : "{}"));
+  }
+  if (path == "/api/state") {
+    const auto state = hub_.latestState();
+    if (!state) return send(textResponse(req, http::status::service_unavailable, "application/json", R"({"error":"no state yet"})"));
+    return send(textResponse(req, http::status::ok, "application/json", *state));
+  }
+  if (path.rfind("/api/", 0) == 0 || path == "/ws")
+    return send(textResponse(req, http::status::not_found, "text/plain", "not found\n"));
+
+  const auto file = resolveStaticPath(hub_.options().web_root, req.target());
+  if (!file) {
+    if (path == "/" || path == "/index.html") return send(textResponse(req, http::status::ok, "text/html; charset=utf-8", std::string(kFallbackIndex)));
+    return send(textResponse(req, http::status::not_found, "text/plain", "not found\n"));
+  }
+  http::file_body::value_type body;
+  beast::error_code ec;
+  body.open(file->c_str(), beast::file_mode::scan, ec);
+  if (ec) return send(textResponse(req, http::status::not_found, "text/plain", "not found\n"));
+  const auto size = body.size();
+  if (req.method() == http::verb::head) {
+    http::response<http::empty_body> res{http::status::ok, req.version()};
+    res.set(http::field::server, "capstack-server");
+    res.set(http::field::content_type, mimeType(*file));
+    res.content_length(size);
+    res.keep_alive(req.keep_alive());
+    return send(std::move(res));
+  }
+  http::response<http::file_body> res{std::piecewise_construct, std::make_tuple(std::move(body)),
+                                      std::make_tuple(http::status::ok, req.version())};
+  res.set(http::field::server, "capstack-server");
+  res.set(http::field::content_type, mimeType(*file));
+  res.content_length(size);
+  res.keep_alive(req.keep_alive());
+  send(std::move(res));
+}
+
+template <class Body>
+void HttpSession::send(http::response<Body>&& res) {
+  auto sp = std::make_shared<http::response<Body>>(std::move(res));
+  response_ = sp;
+  http::async_write(stream_, *sp, beast::bind_front_handler(&HttpSession::onWrite, shared_from_this(), sp->need_eof()));
+}
+
+void HttpSession::onWrite(bool close, beast::error_code ec, std::size_t /*bytes*/) {
+  response_.reset();
+  if (ec) return;
+  if (close || hub_.shuttingDown()) return doClose();
+  doRead();
+}
+
+void HttpSession::doClose() {
+  beast::error_code ec;
+  stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+}
+
+}  // namespace capstack::server

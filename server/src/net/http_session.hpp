@@ -1,0 +1,38 @@
+#pragma once
+// One HTTP connection: answers GET requests (dashboard files, /api/*, /healthz, /metrics) and
+// hands a WebSocket upgrade on /ws to a WebSocketSession after checking the Origin.
+
+#include "net/hub.hpp"
+
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+
+#include <memory>
+#include <optional>
+
+namespace capstack::server {
+
+class HttpSession : public std::enable_shared_from_this<HttpSession> {
+ public:
+  HttpSession(boost::asio::ip::tcp::socket&& socket, Hub& hub);
+  void run();
+
+ private:
+  void doRead();
+  void onRead(boost::beast::error_code ec, std::size_t bytes);
+  void onWrite(bool close, boost::beast::error_code ec, std::size_t bytes);
+  void doClose();
+  template <class Body>
+  void send(boost::beast::http::response<Body>&& res);
+  void handle(boost::beast::http::request<boost::beast::http::string_body>& req);
+  bool originAllowed(const boost::beast::http::request<boost::beast::http::string_body>& req) const;
+
+  boost::beast::tcp_stream stream_;
+  boost::beast::flat_buffer buffer_;
+  Hub& hub_;
+  std::optional<boost::beast::http::request_parser<boost::beast::http::string_body>> parser_;
+  std::shared_ptr<void> response_;
+};
+
+}  // namespace capstack::server

@@ -1,0 +1,122 @@
+#include "net/hub.hpp"
+
+#include "net/websocket_session.hpp"
+#include "protocol/state_json.hpp"
+
+#include <chrono>
+
+namespace capstack::server {
+
+Hub::Hub(ControlLoop& loop, Metrics& metrics, const ServerOptions& options)
+    : loop_(loop), metrics_(metrics), options_(options) {}
+
+Hub::~Hub() { stopPublisher(); }
+
+std::uint64_t Hub::add(const std::shared_ptr<WebSocketSession>& session) {
+  std::lock_guard lock(mutex_);
+  const std::uint64_t id = next_id_++;
+  sessions_[id] = session;
+  return id;
+}
+
+void Hub::remove(std::uint64_t id) {
+  std::lock_guard lock(mutex_);
+  sessions_.erase(id);
+}
+
+std::size_t Hub::sessionCount() const {
+  std::lock_guard lock(mutex_);
+  return sessions_.size();
+}
+
+void Hub::sessions(std::vector<std::shared_ptr<WebSocketSession>>& out) const {
+  out.clear();
+  std::lock_guard lock(mutex_);
+  for (const auto& [id, weak] : sessions_)
+    if (auto s = weak.lock()) out.push_back(std::move(s));
+}
+
+SharedText Hub::latestState() const {
+  std::lock_guard lock(state_mutex_);
+  return latest_state_;
+}
+
+void Hub::startPublisher() {
+  stop_ = false;
+  publisher_ = std::thread([this] { publish(); });
+}
+
+void Hub::stopPublisher() {
+  stop_ = true;
+  loop_.poke();
+  if (publisher_.joinable()) publisher_.join();
+}
+
+void Hub::closeAll() {
+  shutting_down_ = true;
+  const auto text = std::make_shared<const std::string>(R"({"type":"event","event":"shutdown"})");
+  std::vector<std::shared_ptr<WebSocketSession>> all;
+  sessions(all);
+  for (const auto& s : all) {
+    s->deliver(text);
+    s->shutdown();
+  }
+}
+
+void Hub::publish() {
+  auto& wake = loop_.wakeups();
+  std::uint64_t seen = wake.load(std::memory_order_acquire);
+  std::uint64_t frames_seen = loop_.framesDue();
+  std::uint64_t seq = 0;
+  std::vector<Outgoing> outbox;
+  std::vector<std::shared_ptr<WebSocketSession>> targets;
+  std::map<std::uint64_t, std::shared_ptr<WebSocketSession>> by_id;
+  const double half_tick = 0.5 / options_.rate;
+  while (!stop_.load()) {
+    wake.wait(seen, std::memory_order_acquire);
+    seen = wake.load(std::memory_order_acquire);
+    if (stop_.load()) break;
+
+    loop_.takeOutbox(outbox);
+    if (!outbox.empty()) {
+      sessions(targets);
+      by_id.clear();
+      for (const auto& s : targets) by_id.emplace(s->id(), s);
+      for (auto& m : outbox) {
+        if (m.session == 0) {
+          for (const auto& s : targets)
+            if (s->wantsEvents()) s->deliver(m.text);
+        } else if (const auto it = by_id.find(m.session); it != by_id.end()) {
+          it->second->deliver(std::move(m.text));
+        }
+      }
+      outbox.clear();
+    }
+
+    const std::uint64_t due = loop_.framesDue();
+    if (due == frames_seen) continue;
+    frames_seen = due;
+    if (!loop_.snapshots().update()) continue;
+    const Snapshot& snap = loop_.snapshots().front();
+    const auto t0 = std::chrono::steady_clock::now();
+    auto frame = std::make_shared<const std::string>(protocol::stateFrame(snap, ++seq, loop_.pairNames()));
+    metrics_.publish_seconds.observe(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    metrics_.frames_published.fetch_add(1, std::memory_order_relaxed);
+    {
+      std::lock_guard lock(state_mutex_);
+      latest_state_ = frame;
+    }
+    sessions(targets);
+    for (const auto& s : targets) {
+      if (!s->wantsState()) continue;
+      const double rate = s->rate();
+      if (rate > 0.0 && rate < options_.stream_rate) {
+        if (snap.time + half_tick < s->next_state_time) continue;
+        s->next_state_time = std::max(s->next_state_time + 1.0 / rate, snap.time + 1.0 / rate - 1.0 / options_.stream_rate);
+      }
+      s->offerState(frame);
+    }
+  }
+}
+
+}  // namespace capstack::server

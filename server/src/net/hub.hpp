@@ -1,0 +1,58 @@
+#pragma once
+// The hub between the control loop and the WebSocket sessions: the session registry and the
+// publisher thread, which serialises each due state frame once and hands the same shared string
+// to every subscribed session, and routes acks and events from the loop's outbox.
+
+#include "config/options.hpp"
+#include "loop/control_loop.hpp"
+#include "state/metrics.hpp"
+
+#include <atomic>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace capstack::server {
+
+class WebSocketSession;
+
+class Hub {
+ public:
+  Hub(ControlLoop& loop, Metrics& metrics, const ServerOptions& options);
+  ~Hub();
+
+  std::uint64_t add(const std::shared_ptr<WebSocketSession>& session);
+  void remove(std::uint64_t id);
+  std::size_t sessionCount() const;
+
+  void startPublisher();
+  void stopPublisher();
+  // Send a shutdown event and close every session (close code 1001).
+  void closeAll();
+  bool shuttingDown() const { return shutting_down_.load(); }
+
+  SharedText latestState() const;
+  ControlLoop& loop() { return loop_; }
+  Metrics& metrics() { return metrics_; }
+  const ServerOptions& options() const { return options_; }
+
+ private:
+  void publish();
+  void sessions(std::vector<std::shared_ptr<WebSocketSession>>& out) const;
+
+  ControlLoop& loop_;
+  Metrics& metrics_;
+  const ServerOptions& options_;
+  mutable std::mutex mutex_;
+  std::map<std::uint64_t, std::weak_ptr<WebSocketSession>> sessions_;
+  std::uint64_t next_id_ = 1;
+  mutable std::mutex state_mutex_;
+  SharedText latest_state_;
+  std::thread publisher_;
+  std::atomic<bool> stop_{false}, shutting_down_{false};
+};
+
+}  // namespace capstack::server

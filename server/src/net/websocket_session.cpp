@@ -1,0 +1,211 @@
+#include "net/websocket_session.hpp"
+
+#include "protocol/command.hpp"
+
+#include <boost/asio/dispatch.hpp>
+#include <boost/asio/post.hpp>
+
+namespace capstack::server {
+
+namespace net = boost::asio;
+using nlohmann::json;
+
+WebSocketSession::WebSocketSession(tcp::socket&& socket, Hub& hub) : ws_(std::move(socket)), hub_(hub) {
+  tokens_ = 2.0 * hub_.options().max_commands_per_second;
+  refilled_ = std::chrono::steady_clock::now();
+}
+
+WebSocketSession::~WebSocketSession() {
+  if (id_ != 0) {
+    hub_.remove(id_);
+    hub_.loop().sessionClosed(id_);
+    hub_.metrics().clients.fetch_sub(1, std::memory_order_relaxed);
+  }
+}
+
+void WebSocketSession::run(http::request<http::string_body> request) {
+  ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
+  ws_.set_option(websocket::stream_base::decorator(
+      [](websocket::response_type& res) { res.set(http::field::server, "capstack-server"); }));
+  // Above this Beast fails the connection (1009); between the soft and the hard limit the client
+  // gets an error and stays connected.
+  ws_.read_message_max(16 * hub_.options().max_message_bytes);
+  ws_.async_accept(request, beast::bind_front_handler(&WebSocketSession::onAccept, shared_from_this()));
+}
+
+void WebSocketSession::onAccept(beast::error_code ec) {
+  if (ec) return;
+  if (hub_.shuttingDown()) {
+    startClose();
+    return;
+  }
+  open_ = true;
+  id_ = hub_.add(shared_from_this());
+  hub_.metrics().clients.fetch_add(1, std::memory_order_relaxed);
+  hub_.metrics().clients_total.fetch_add(1, std::memory_order_relaxed);
+  const auto& o = hub_.options();
+  json hello{{"type", "hello"},
+             {"protocol", protocol::kProtocolVersion},
+             {"server", "capstack-server 0.1.0"},
+             {"session", id_},
+             {"role", "observer"},
+             {"token_required", !o.token.empty()},
+             {"rate", o.rate},
+             {"stream_rate", o.stream_rate},
+             {"lease_timeout", o.lease_timeout},
+             {"max_message_bytes", o.max_message_bytes},
+             {"max_commands_per_second", o.max_commands_per_second},
+             {"model", hub_.loop().modelSummary()}};
+  reply(hello);
+  doRead();
+}
+
+void WebSocketSession::doRead() {
+  ws_.async_read(buffer_, beast::bind_front_handler(&WebSocketSession::onRead, shared_from_this()));
+}
+
+void WebSocketSession::onRead(beast::error_code ec, std::size_t bytes) {
+  if (ec) return;  // closed, too big (Beast sent 1009), or reset: the session ends
+  if (!ws_.got_text()) {
+    reply({{"type", "error"}, {"id", nullptr}, {"command", ""}, {"code", "binary_not_supported"},
+           {"message", "binary frames (camera images) are not supported yet"}});
+    hub_.metrics().commands_rejected.fetch_add(1, std::memory_order_relaxed);
+  } else if (bytes > hub_.options().max_message_bytes) {
+    reply({{"type", "error"}, {"id", nullptr}, {"command", ""}, {"code", "message_too_large"},
+           {"message", "message of " + std::to_string(bytes) + " bytes exceeds the limit of " +
+                           std::to_string(hub_.options().max_message_bytes)}});
+    hub_.metrics().commands_rejected.fetch_add(1, std::memory_order_relaxed);
+  } else {
+    const auto data = buffer_.cdata();
+    handle(std::string_view(static_cast<const char*>(data.data()), data.size()));
+  }
+  buffer_.consume(buffer_.size());
+  if (!closing_) doRead();
+}
+
+bool WebSocketSession::takeToken() {
+  const double rate = hub_.options().max_commands_per_second;
+  const auto now = std::chrono::steady_clock::now();
+  tokens_ = std::min(2.0 * rate, tokens_ + rate * std::chrono::duration<double>(now - refilled_).count());
+  refilled_ = now;
+  if (tokens_ < 1.0) return false;
+  tokens_ -= 1.0;
+  return true;
+}
+
+void WebSocketSession::handle(std::string_view text) {
+  auto error = [&](const json& id, const std::string& type, const std::string& code, const std::string& message) {
+    hub_.metrics().commands_rejected.fetch_add(1, std::memory_order_relaxed);
+    reply({{"type", "error"}, {"id", id}, {"command", type}, {"code", code}, {"message", message}});
+  };
+  if (!takeToken()) {
+    error(nullptr, "", "rate_limited",
+          "more than " + std::to_string(static_cast<long long>(hub_.options().max_commands_per_second)) + " commands per second");
+    return;
+  }
+  auto parsed = protocol::parseCommand(text);
+  if (auto* e = std::get_if<protocol::ParseError>(&parsed)) {
+    error(e->id, e->type, e->code, e->message);
+    return;
+  }
+  auto& m = std::get<protocol::Message>(parsed);
+  if (const auto* s = std::get_if<protocol::Subscribe>(&m.command)) {
+    const double stream = hub_.options().stream_rate;
+    if (s->rate > stream) {
+      error(m.id, m.type, "out_of_range", "rate: at most the stream rate (" + std::to_string(stream) + " Hz)");
+      return;
+    }
+    want_state_ = s->state;
+    want_events_ = s->events;
+    rate_ = s->rate;
+    hub_.metrics().commands_accepted.fetch_add(1, std::memory_order_relaxed);
+    reply({{"type", "ack"}, {"id", m.id}, {"command", m.type}, {"state", s->state}, {"events", s->events},
+           {"rate", s->rate > 0 ? s->rate : stream}});
+    return;
+  }
+  const json id = m.id;
+  const std::string type = m.type;
+  if (!hub_.loop().submit(id_, std::move(m))) error(id, type, "busy", "the control loop's command queue is full");
+}
+
+void WebSocketSession::reply(const json& message) {
+  enqueue(std::make_shared<const std::string>(message.dump(-1, ' ', false, json::error_handler_t::replace)));
+}
+
+void WebSocketSession::offerState(SharedText frame) {
+  net::post(ws_.get_executor(), [self = shared_from_this(), frame = std::move(frame)]() mutable {
+    if (!self->open_ || self->closing_) return;
+    if (self->state_) self->hub_.metrics().frames_dropped.fetch_add(1, std::memory_order_relaxed);
+    self->state_ = std::move(frame);
+    self->doWrite();
+  });
+}
+
+void WebSocketSession::deliver(SharedText message) {
+  net::post(ws_.get_executor(), [self = shared_from_this(), message = std::move(message)]() mutable {
+    if (self->open_) self->enqueue(std::move(message));
+  });
+}
+
+void WebSocketSession::shutdown() {
+  net::post(ws_.get_executor(), [self = shared_from_this()] {
+    self->close_requested_ = true;
+    if (!self->writing_) self->startClose();
+  });
+}
+
+// Strand only.
+void WebSocketSession::enqueue(SharedText message) {
+  if (closing_) return;
+  if (queue_.size() >= kMessageQueueLimit) {
+    // The client does not read: its acks and events may not be dropped, so it goes. A close frame
+    // could not get through a full socket either, so close the TCP connection.
+    hub_.metrics().clients_closed_slow.fetch_add(1, std::memory_order_relaxed);
+    closing_ = true;
+    queue_.clear();
+    state_.reset();
+    beast::error_code ignored;
+    beast::get_lowest_layer(ws_).socket().shutdown(tcp::socket::shutdown_both, ignored);
+    beast::get_lowest_layer(ws_).socket().close(ignored);
+    return;
+  }
+  queue_.push_back(std::move(message));
+  doWrite();
+}
+
+void WebSocketSession::doWrite() {
+  if (writing_ || closing_) return;
+  if (!queue_.empty()) {
+    writing_ = std::move(queue_.front());
+    queue_.pop_front();
+    writing_state_ = false;
+  } else if (state_) {
+    writing_ = std::move(state_);
+    state_.reset();
+    writing_state_ = true;
+  } else {
+    if (close_requested_) startClose();
+    return;
+  }
+  ws_.text(true);
+  ws_.async_write(net::buffer(*writing_), beast::bind_front_handler(&WebSocketSession::onWrite, shared_from_this()));
+}
+
+void WebSocketSession::onWrite(beast::error_code ec, std::size_t /*bytes*/) {
+  writing_.reset();
+  if (ec) {
+    closing_ = true;
+    return;
+  }
+  (writing_state_ ? hub_.metrics().frames_sent : hub_.metrics().messages_sent).fetch_add(1, std::memory_order_relaxed);
+  doWrite();
+}
+
+void WebSocketSession::startClose() {
+  if (closing_) return;
+  closing_ = true;
+  ws_.async_close(websocket::close_reason(websocket::close_code::going_away, "server shutting down"),
+                  [self = shared_from_this()](beast::error_code) {});
+}
+
+}  // namespace capstack::server

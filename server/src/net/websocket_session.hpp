@@ -1,0 +1,72 @@
+#pragma once
+// One WebSocket client: reads commands, answers locally what needs no controller (subscribe,
+// malformed input, rate limits), forwards the rest to the control loop, and writes from two
+// lanes — a latest-value slot for state frames and a bounded queue for acks and events.
+
+#include "net/hub.hpp"
+
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <deque>
+#include <memory>
+#include <string>
+
+namespace capstack::server {
+
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace websocket = beast::websocket;
+using tcp = boost::asio::ip::tcp;
+
+inline constexpr std::size_t kMessageQueueLimit = 256;
+
+class WebSocketSession : public std::enable_shared_from_this<WebSocketSession> {
+ public:
+  WebSocketSession(tcp::socket&& socket, Hub& hub);
+  ~WebSocketSession();
+
+  void run(http::request<http::string_body> request);
+
+  // Thread-safe: they post to the session's strand.
+  void offerState(SharedText frame);
+  void deliver(SharedText message);
+  void shutdown();
+
+  std::uint64_t id() const { return id_; }
+  bool wantsEvents() const { return want_events_.load(std::memory_order_relaxed); }
+  bool wantsState() const { return want_state_.load(std::memory_order_relaxed); }
+  double rate() const { return rate_.load(std::memory_order_relaxed); }
+  // Publisher thread only: control time of the next state frame this session wants.
+  double next_state_time = 0.0;
+
+ private:
+  void onAccept(beast::error_code ec);
+  void doRead();
+  void onRead(beast::error_code ec, std::size_t bytes);
+  void handle(std::string_view text);
+  void reply(const nlohmann::json& message);
+  void enqueue(SharedText message);
+  void doWrite();
+  void onWrite(beast::error_code ec, std::size_t bytes);
+  void startClose();
+  bool takeToken();
+
+  websocket::stream<beast::tcp_stream> ws_;
+  Hub& hub_;
+  beast::flat_buffer buffer_;
+  std::uint64_t id_ = 0;
+  std::deque<SharedText> queue_;
+  SharedText state_, writing_;
+  bool writing_state_ = false, close_requested_ = false, closing_ = false, open_ = false;
+  std::atomic<bool> want_state_{true}, want_events_{true};
+  std::atomic<double> rate_{0.0};
+  double tokens_ = 0.0;
+  std::chrono::steady_clock::time_point refilled_;
+};
+
+}  // namespace capstack::server

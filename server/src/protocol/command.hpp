@@ -1,0 +1,115 @@
+#pragma once
+// The client → server command parser (docs/protocol.md): a pure function from one WebSocket text
+// frame to a typed command or an error with a reason. It checks the structure (types, finite
+// numbers within range, string lengths, nesting depth) but knows nothing about the robot: task,
+// pair and object names are resolved by the control loop. Fuzzed by tests/fuzz/.
+
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+namespace capstack::server::protocol {
+
+using Json = nlohmann::json;
+using Vec3 = std::array<double, 3>;
+using Quat = std::array<double, 4>;  // x, y, z, w
+
+inline constexpr int kProtocolVersion = 1;
+inline constexpr double kMaxMagnitude = 1e9;  // larger numbers are rejected as out of range
+inline constexpr int kMaxDepth = 16;          // JSON nesting
+
+struct Subscribe {
+  bool state = true;
+  bool events = true;
+  double rate = 0.0;  // Hz; 0 = the server's stream rate
+};
+struct Heartbeat {};
+struct TakeOperator {
+  std::string token;
+};
+struct ReleaseOperator {};
+// One task's new target. Exactly one of the three forms, matching the task type.
+struct TargetUpdate {
+  std::string task;
+  Json frame;   // {position?, orientation?, velocity?, angular_velocity?} for position/orientation/pose
+  Json point;   // [x, y, z] for gaze
+  Json points;  // {point: [x, y, z] | null} for multi_point
+};
+struct SetTargets {
+  std::vector<TargetUpdate> targets;
+};
+struct PushTask {
+  Json spec;
+};
+struct PopTask {};
+struct InsertTask {
+  Json spec;
+  int level = 0;
+  bool share = false;
+};
+struct RemoveTask {
+  std::string name;
+};
+struct MoveTask {
+  std::string name;
+  int level = 0;
+  bool share = false;
+};
+struct UpdateTask {
+  std::string name;
+  Json params;
+};
+// update_pair and enable_pair / disable_pair (params = {"enabled": bool}).
+struct UpdatePair {
+  std::string a, b;
+  Json params;
+};
+struct SetObject {
+  std::string name;
+  Json shape;  // null: keep the object's shape (a sphere of 5 cm for a new one)
+  Vec3 position{};
+  std::optional<Quat> orientation;
+  Vec3 velocity{};
+  double ttl = 0.0;  // seconds until the object is reported stale; 0 = the server default
+};
+struct RemoveObject {
+  std::string name;
+};
+struct SkeletonFrame {};
+struct EStop {};
+struct ReleaseEStop {};
+struct Reset {};
+struct SetJointPositions {
+  Json positions;  // [q0, ..., q(n-1)] or {joint: value}
+};
+
+using Command = std::variant<Subscribe, Heartbeat, TakeOperator, ReleaseOperator, SetTargets, PushTask, PopTask,
+                             InsertTask, RemoveTask, MoveTask, UpdateTask, UpdatePair, SetObject, RemoveObject,
+                             SkeletonFrame, EStop, ReleaseEStop, Reset, SetJointPositions>;
+
+struct Message {
+  Json id;           // the client's id (string or integer), null when absent
+  std::string type;  // e.g. "push_task"
+  Command command;
+};
+
+struct ParseError {
+  Json id;           // null when it could not be read
+  std::string type;  // "" when it could not be read
+  std::string code;  // parse_error, invalid_message, unknown_type, invalid_field, out_of_range, too_deep
+  std::string message;
+};
+
+using ParseResult = std::variant<Message, ParseError>;
+
+ParseResult parseCommand(std::string_view text);
+
+// Commands that need the operator role (all but subscribe, heartbeat, take/release operator, estop).
+bool needsOperator(const Command& c);
+
+}  // namespace capstack::server::protocol

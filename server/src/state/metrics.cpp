@@ -1,0 +1,78 @@
+#include "state/metrics.hpp"
+
+#include <algorithm>
+#include <cstdarg>
+#include <cstdio>
+
+namespace capstack::server {
+namespace {
+
+constexpr std::array<double, 16> kTimeBounds{5e-6, 1e-5, 2e-5, 3e-5, 5e-5, 7.5e-5, 1e-4, 1.5e-4,
+                                             2e-4, 3e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 5e-2};
+
+__attribute__((format(printf, 2, 3))) void line(std::string& out, const char* fmt, ...) {
+  char buf[512];
+  va_list args;
+  va_start(args, fmt);
+  const int n = std::vsnprintf(buf, sizeof buf, fmt, args);
+  va_end(args);
+  if (n > 0) out.append(buf, static_cast<std::size_t>(std::min(n, static_cast<int>(sizeof buf) - 1)));
+}
+
+void counter(std::string& out, const char* name, const char* help, std::uint64_t v, const char* type = "counter") {
+  line(out, "# HELP %s %s\n# TYPE %s %s\n%s %llu\n", name, help, name, type, name, static_cast<unsigned long long>(v));
+}
+
+}  // namespace
+
+template <std::size_t N>
+void Histogram<N>::render(std::string& out, const char* name, const char* help) const {
+  line(out, "# HELP %s %s\n# TYPE %s histogram\n", name, help, name);
+  std::uint64_t cumulative = 0;
+  for (std::size_t i = 0; i < N; ++i) {
+    cumulative += counts_[i].load(std::memory_order_relaxed);
+    line(out, "%s_bucket{le=\"%g\"} %llu\n", name, bounds_[i], static_cast<unsigned long long>(cumulative));
+  }
+  cumulative += counts_[N].load(std::memory_order_relaxed);
+  line(out, "%s_bucket{le=\"+Inf\"} %llu\n", name, static_cast<unsigned long long>(cumulative));
+  line(out, "%s_sum %.9f\n%s_count %llu\n", name, static_cast<double>(sum_ns_.load(std::memory_order_relaxed)) * 1e-9, name,
+       static_cast<unsigned long long>(cumulative));
+}
+
+Metrics::Metrics()
+    : tick_seconds(kTimeBounds), solve_seconds(kTimeBounds), jitter_seconds(kTimeBounds), publish_seconds(kTimeBounds) {}
+
+std::string Metrics::render() const {
+  std::string out;
+  out.reserve(8192);
+  line(out, "# HELP capstack_tick_rate_hz Configured control rate.\n# TYPE capstack_tick_rate_hz gauge\ncapstack_tick_rate_hz %g\n",
+       configured_rate);
+  line(out,
+       "# HELP capstack_tick_rate_measured_hz Ticks in the last second.\n# TYPE capstack_tick_rate_measured_hz gauge\n"
+       "capstack_tick_rate_measured_hz %.3f\n",
+       static_cast<double>(measured_rate_mhz.load(std::memory_order_relaxed)) * 1e-3);
+  counter(out, "capstack_ticks_total", "Control ticks run.", ticks.load(std::memory_order_relaxed));
+  counter(out, "capstack_held_ticks_total", "Ticks with joint velocities forced to zero.", held_ticks.load(std::memory_order_relaxed));
+  counter(out, "capstack_overruns_total", "Ticks that ended after the next tick's deadline.", overruns.load(std::memory_order_relaxed));
+  tick_seconds.render(out, "capstack_tick_seconds", "Controller tick duration.");
+  solve_seconds.render(out, "capstack_solve_seconds", "Hierarchical QP solve duration.");
+  jitter_seconds.render(out, "capstack_loop_jitter_seconds", "How late the control loop woke up for a tick.");
+  publish_seconds.render(out, "capstack_publish_seconds", "Serialising one state frame.");
+  line(out, "# HELP capstack_clients Connected WebSocket clients.\n# TYPE capstack_clients gauge\ncapstack_clients %lld\n",
+       static_cast<long long>(clients.load(std::memory_order_relaxed)));
+  counter(out, "capstack_clients_total", "WebSocket clients accepted.", clients_total.load(std::memory_order_relaxed));
+  counter(out, "capstack_clients_closed_slow_total", "Clients closed because their message queue overflowed.",
+          clients_closed_slow.load(std::memory_order_relaxed));
+  counter(out, "capstack_state_frames_published_total", "State frames serialised.", frames_published.load(std::memory_order_relaxed));
+  counter(out, "capstack_state_frames_sent_total", "State frames written to clients.", frames_sent.load(std::memory_order_relaxed));
+  counter(out, "capstack_state_frames_dropped_total", "State frames replaced by a newer one before a client could take them.",
+          frames_dropped.load(std::memory_order_relaxed));
+  counter(out, "capstack_messages_sent_total", "Acks, errors and events written to clients.", messages_sent.load(std::memory_order_relaxed));
+  counter(out, "capstack_commands_accepted_total", "Commands acknowledged.", commands_accepted.load(std::memory_order_relaxed));
+  counter(out, "capstack_commands_rejected_total", "Commands answered with an error.", commands_rejected.load(std::memory_order_relaxed));
+  return out;
+}
+
+template class Histogram<16>;
+
+}  // namespace capstack::server

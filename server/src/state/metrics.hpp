@@ -1,0 +1,47 @@
+#pragma once
+// Counters and histograms shared by the loop, the publisher and the sessions: relaxed atomics,
+// written without locks or allocation, rendered as Prometheus text on request.
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+namespace capstack::server {
+
+template <std::size_t N>
+class Histogram {
+ public:
+  explicit Histogram(const std::array<double, N>& bounds) : bounds_(bounds) {}
+  void observe(double v) {
+    std::size_t i = 0;
+    while (i < N && v > bounds_[i]) ++i;
+    counts_[i].fetch_add(1, std::memory_order_relaxed);
+    // Sum in nanoseconds as an integer: atomic double addition is not lock-free everywhere.
+    sum_ns_.fetch_add(static_cast<std::uint64_t>(v > 0 ? v * 1e9 : 0.0), std::memory_order_relaxed);
+  }
+  void render(std::string& out, const char* name, const char* help) const;
+
+ private:
+  std::array<double, N> bounds_;
+  std::array<std::atomic<std::uint64_t>, N + 1> counts_{};
+  std::atomic<std::uint64_t> sum_ns_{0};
+};
+
+using TimeHistogram = Histogram<16>;
+
+struct Metrics {
+  Metrics();
+  TimeHistogram tick_seconds, solve_seconds, jitter_seconds, publish_seconds;
+  std::atomic<std::uint64_t> ticks{0}, overruns{0}, held_ticks{0};
+  std::atomic<std::uint64_t> commands_accepted{0}, commands_rejected{0};
+  std::atomic<std::uint64_t> frames_published{0}, frames_sent{0}, frames_dropped{0};
+  std::atomic<std::uint64_t> messages_sent{0}, clients_total{0}, clients_closed_slow{0};
+  std::atomic<std::int64_t> clients{0};
+  std::atomic<std::uint64_t> measured_rate_mhz{0};  // ticks per second over the last second, ×1000
+  double configured_rate = 0.0;
+
+  std::string render() const;
+};
+
+}  // namespace capstack::server

@@ -1,0 +1,100 @@
+#pragma once
+// What the control loop publishes after every tick: plain data copied out of the controller, so
+// the publisher can serialise it without touching the controller. Buffers are sized when the
+// stack changes; copying a tick into them does not allocate.
+
+#include "capstack/controller/controller.hpp"
+
+#include <Eigen/Geometry>
+
+#include <atomic>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace capstack::server {
+
+struct PairSnap {
+  int pair = 0;
+  double distance = 0.0;
+  Eigen::Vector3d a = Eigen::Vector3d::Zero(), b = Eigen::Vector3d::Zero();
+  bool active = false;
+};
+
+struct ObjectSnap {
+  std::string name;  // capacity reserved: assigning a short name does not allocate
+  int shape = 0;     // geometry::Shape index: 0 sphere, 1 box, 2 capsule
+  Eigen::Vector3d dims = Eigen::Vector3d::Zero();  // sphere r; box size; capsule r, length
+  Eigen::Vector3d position = Eigen::Vector3d::Zero(), velocity = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+  bool stale = false;
+};
+
+struct TaskSnap {
+  enum class Target : std::uint8_t { None, Position, Orientation, Pose, Gaze, MultiPoint };
+  std::string name;
+  int level = 0;
+  double error = 0.0;
+  Target target = Target::None;
+  Eigen::Vector3d position = Eigen::Vector3d::Zero(), current = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+  std::vector<std::string> point_names;        // multi-point
+  std::vector<Eigen::Vector3d> point_targets;  // multi-point
+  std::vector<std::uint8_t> point_has_target;  // multi-point
+};
+
+struct LevelSnap {
+  int rows = 0, active = 0;
+  double residual = 0.0;
+  int first_task = 0, task_count = 0;  // into Snapshot::tasks
+};
+
+struct Snapshot {
+  std::uint64_t tick = 0;
+  double time = 0.0;   // control time [s]
+  double stamp = 0.0;  // Unix time at the end of the tick [s]
+  double jitter = 0.0; // wake-up lateness of the tick [s]
+  std::uint64_t stack_version = 0;
+  solver::Status status = solver::Status::Solved;
+  int iterations = 0;
+  bool held = false, estop = false, watchdog = false;
+  std::uint64_t operator_session = 0;  // 0: nobody
+  controller::TickTiming timing;
+  Eigen::VectorXd q, qdot;
+  std::vector<Eigen::Matrix<double, 7, 1>> capsules;
+  std::vector<PairSnap> pairs;  // reserved to the pair count
+  std::size_t culled = 0;
+  std::vector<ObjectSnap> objects;  // sized to the object capacity; the first object_count are live
+  std::size_t object_count = 0;
+  std::vector<LevelSnap> levels;
+  std::vector<TaskSnap> tasks;
+};
+
+// Single-producer single-consumer triple buffer: the loop always has a buffer to write, the
+// reader always gets the newest complete one, nobody waits.
+class SnapshotBuffer {
+ public:
+  Snapshot& back() { return buffers_[back_]; }
+  // Publish back(); the loop continues on another buffer.
+  void publish() { back_ = middle_.exchange(back_ | kFresh, std::memory_order_acq_rel) & kIndex; }
+  // The newest published snapshot (reader side); false when nothing new since the last call.
+  bool update() {
+    if ((middle_.load(std::memory_order_relaxed) & kFresh) == 0) return false;
+    front_ = middle_.exchange(front_, std::memory_order_acq_rel) & kIndex;
+    return true;
+  }
+  const Snapshot& front() const { return buffers_[front_]; }
+  // Before the loop starts: apply `f` to all three buffers (sizing).
+  template <class F>
+  void forEach(F&& f) {
+    for (auto& b : buffers_) f(b);
+  }
+
+ private:
+  static constexpr unsigned kFresh = 4, kIndex = 3;
+  Snapshot buffers_[3];
+  unsigned back_ = 0, front_ = 1;
+  std::atomic<unsigned> middle_{2};
+};
+
+}  // namespace capstack::server
