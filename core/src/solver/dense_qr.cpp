@@ -12,15 +12,19 @@ Index qr(Eigen::Ref<Eigen::MatrixXd> A, double* tau, Index* perm, double* norms,
   for (Index j = 0; j < k; ++j) perm[j] = j;
   const Index steps = std::min(m, k);
   const double tol2 = tol * tol;
+  // Squared partial column norms, downdated after every step and recomputed when cancellation
+  // has eaten most of them (as LAPACK's xGEQP3 does). norms[k..2k) keeps the last exact value.
+  double* exact = norms + k;
+  if (pivot) {
+    for (Index c = 0; c < k; ++c) exact[c] = norms[c] = A.col(c).squaredNorm();
+  }
   Index rank = 0;
   for (Index j = 0; j < steps; ++j) {
     const Index len = m - j;
     if (pivot) {
-      // Norms are recomputed rather than downdated: the blocks are small and this is robust.
       Index p = j;
       double best = -1.0;
       for (Index c = j; c < k; ++c) {
-        norms[c] = A.col(c).segment(j, len).squaredNorm();
         if (norms[c] > best) {
           best = norms[c];
           p = c;
@@ -30,6 +34,8 @@ Index qr(Eigen::Ref<Eigen::MatrixXd> A, double* tau, Index* perm, double* norms,
       if (p != j) {
         A.col(j).swap(A.col(p));
         std::swap(perm[j], perm[p]);
+        std::swap(norms[j], norms[p]);
+        std::swap(exact[j], exact[p]);
       }
     }
     auto x = A.col(j).segment(j, len);
@@ -45,6 +51,10 @@ Index qr(Eigen::Ref<Eigen::MatrixXd> A, double* tau, Index* perm, double* norms,
       const double s = tau[j] * (y(0) + x.tail(len - 1).dot(y.tail(len - 1)));
       y(0) -= s;
       y.tail(len - 1) -= s * x.tail(len - 1);
+      if (pivot) {
+        norms[c] -= y(0) * y(0);
+        if (norms[c] <= 1e-4 * exact[c]) exact[c] = norms[c] = y.tail(len - 1).squaredNorm();
+      }
     }
     rank = j + 1;
   }
@@ -87,7 +97,7 @@ void LsqWorkspace::resize(Index max_rows, Index max_cols) {
   T.resize(max_cols, max_cols);
   tau.resize(max_cols);
   tau2.resize(max_cols);
-  norms.resize(max_cols);
+  norms.resize(2 * max_cols);
   y.resize(std::max(max_rows, max_cols));
   perm.resize(max_cols);
   perm2.resize(max_cols);
@@ -97,7 +107,23 @@ Index minNormLeastSquares(Eigen::Ref<Eigen::MatrixXd> B, Eigen::Ref<Eigen::Vecto
                           LsqWorkspace& ws, Eigen::Ref<Eigen::VectorXd> v) {
   const Index s = B.cols();
   v.setZero();
-  if (s == 0 || B.rows() == 0) return 0;
+  const Index m = B.rows();
+  if (s == 0 || m == 0) return 0;
+  if (m < s) {
+    // Wide: with full row rank the minimum-norm solution comes from one QR of Bᵀ,
+    // Bᵀ P = Q R  ⇒  v = Q [R⁻ᵀ Pᵀ c; 0]. Rank-deficient wide blocks take the general path.
+    auto T = ws.T.topLeftCorner(s, m);
+    T = B.transpose();
+    if (qr(T, ws.tau2.data(), ws.perm2.data(), ws.norms.data(), tol, true) == m) {
+      auto y = ws.y.head(s);
+      for (Index i = 0; i < m; ++i) y(i) = c(ws.perm2(i));
+      y.tail(s - m).setZero();
+      solveUpperTransposed(T, m, y);
+      applyQ(T, ws.tau2.data(), m, y);
+      v = y;
+      return m;
+    }
+  }
   const Index rank = qr(B, ws.tau.data(), ws.perm.data(), ws.norms.data(), tol, true);
   if (rank == 0) return 0;
   applyQt(B, ws.tau.data(), rank, c);

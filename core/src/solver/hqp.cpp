@@ -60,7 +60,7 @@ HqpProblem::HqpProblem(Index n, std::span<const Index> capacity_per_level) : n_v
 
 namespace {
 
-constexpr double kHuge = 1e100;  // larger magnitudes are rejected (coefficients) or ±inf (bounds)
+constexpr double kHuge = 1e100;  // row norms beyond are rejected; bounds beyond are ±inf
 constexpr double kMaxDamping = 1e8;
 
 enum class RowState : std::uint8_t { Pending, Soft, Hard, Frozen, Dropped };
@@ -180,7 +180,7 @@ struct HqpSolver::Impl {
     B.resize(max_level_rows + n, n);
     Mhat.resize(n, std::max<Index>(max_level_rows, 1));
     tauG.resize(std::max<Index>(total, n));
-    normsG.resize(std::max<Index>(total, n));
+    normsG.resize(2 * std::max<Index>(total, n));
     permG.resize(std::max<Index>(total, n));
     lsq.resize(max_level_rows + n, n);
   }
@@ -242,8 +242,8 @@ struct HqpSolver::Impl {
         coef[gid] = a.data();
         unit[gid] = lv.unitIndex(i);
         double l = lv.lower(i), u = lv.upper(i);
-        const double amax = a.cwiseAbs().maxCoeff();
-        bool bad = !(amax < kHuge) || std::isnan(l) || std::isnan(u);
+        const double a2 = a.squaredNorm();  // NaN or +inf for non-finite coefficients
+        bool bad = !(a2 < kHuge * kHuge) || std::isnan(l) || std::isnan(u);
         if (!bad) {
           if (l <= -kHuge) l = -kInf;
           if (u >= kHuge) u = kInf;
@@ -259,7 +259,7 @@ struct HqpSolver::Impl {
         if (l == -kInf && u == kInf) continue;  // a free row constrains nothing
         lo[gid] = l;
         hi[gid] = u;
-        rnorm[gid] = a.norm();
+        rnorm[gid] = std::sqrt(a2);
         row_scale = std::max(row_scale, rnorm[gid]);
         state[gid] = RowState::Pending;
       }
@@ -290,54 +290,48 @@ struct HqpSolver::Impl {
       }
       w.resize(static_cast<std::size_t>(rho));
     }
-    // Particular step qp with G qp = bound − c·x, and the nullspace Y of G.
-    qp.head(r).setZero();
+    // Particular step: with G P = Q R, q = Q [s1; v] where R11ᵀ s1 = (bound − c·x) fixes the
+    // working rows and v ∈ R^s (s = r − rho) ranges over their nullspace. Least-squares rows
+    // are rotated by Qᵀ instead of forming the nullspace basis.
     for (Index j = 0; j < rho; ++j) {
       const Index gid = w[static_cast<std::size_t>(j)];
       qp[j] = bound(gid, side[static_cast<std::size_t>(gid)]) - cx[static_cast<std::size_t>(gid)];
     }
-    if (rho > 0) {
-      auto Gb = G.topLeftCorner(r, mw);
-      dense::solveUpperTransposed(Gb, rho, qp.head(r));
-      dense::applyQ(Gb, tauG.data(), rho, qp.head(r));
-    }
+    auto Gb = G.topLeftCorner(r, std::max<Index>(mw, 0));
+    if (rho > 0) dense::solveUpperTransposed(Gb, rho, qp.head(rho));
     const Index s = r - rho;
-    for (Index c = 0; c < s; ++c) {
-      auto yc = Y.col(c).head(r);
-      yc.setZero();
-      yc[rho + c] = 1.0;
-      if (rho > 0) dense::applyQ(G.topLeftCorner(r, mw), tauG.data(), rho, yc);
-    }
     // Least squares over the free directions: active soft rows, then damping rows.
     Index mb = 0;
     for (std::size_t j = 0; j < soft.size(); ++j) {
       const Index gid = soft[j];
       const auto sg = side[static_cast<std::size_t>(gid)];
       if (sg == kInside) continue;
-      const double t = bound(gid, sg);
-      if (s > 0) B.row(mb).head(s).noalias() = Mhat.col(static_cast<Index>(j)).head(r).transpose().lazyProduct(Y.topLeftCorner(r, s));
-      rhs_b[mb] = t - cx[static_cast<std::size_t>(gid)] - Mhat.col(static_cast<Index>(j)).head(r).dot(qp.head(r));
+      auto t = tmp.head(r);
+      t = Mhat.col(static_cast<Index>(j)).head(r);
+      if (rho > 0) dense::applyQt(Gb, tauG.data(), rho, t);
+      if (s > 0) B.row(mb).head(s) = t.segment(rho, s).transpose();
+      rhs_b[mb] = bound(gid, sg) - cx[static_cast<std::size_t>(gid)] - t.head(rho).dot(qp.head(rho));
       ++mb;
     }
     if (mu > 0.0 && s > 0) {
-      // μ²||x + Z q||² = μ²||Zᵀx + qp + Y v||² + const, and Y has orthonormal columns.
+      // μ²||x + Z q||² = μ²||Qᵀ Zᵀx + [s1; v]||² + const.
       if (z_identity) {
         zx.head(r) = x;
       } else {
         zx.head(r).noalias() = Z.leftCols(r).transpose().lazyProduct(x);
       }
-      zx.head(r) += qp.head(r);
-      tmp.head(s).noalias() = Y.topLeftCorner(r, s).transpose().lazyProduct(zx.head(r));
+      if (rho > 0) dense::applyQt(Gb, tauG.data(), rho, zx.head(r));
       B.block(mb, 0, s, s).setIdentity();
       B.block(mb, 0, s, s) *= mu;
-      rhs_b.segment(mb, s) = -mu * tmp.head(s);
+      rhs_b.segment(mb, s) = -mu * zx.segment(rho, s);
       mb += s;
     }
     v.head(s).setZero();
     if (s > 0 && mb > 0)
       dense::minNormLeastSquares(B.topLeftCorner(mb, s), rhs_b.head(mb), lsq_tol, lsq, v.head(s));
-    q.head(r) = qp.head(r);
-    if (s > 0) q.head(r).noalias() += Y.topLeftCorner(r, s).lazyProduct(v.head(s));
+    q.head(rho) = qp.head(rho);
+    q.segment(rho, s) = v.head(s);
+    if (rho > 0) dense::applyQ(Gb, tauG.data(), rho, q.head(r));
     if (z_identity) {
       p = q;
     } else {

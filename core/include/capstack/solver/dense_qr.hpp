@@ -13,7 +13,7 @@ using Eigen::Index;
 // the Householder vectors (unit leading entry implicit), tau[0..rank) their factors, and perm[j]
 // the original index of the column now at position j. With pivoting the factorisation stops
 // when the largest remaining column norm is ≤ tol; without, when a pivot column is ≤ tol.
-// Requires tau, perm, norms of length ≥ k. Returns the numerical rank.
+// Requires tau, perm of length ≥ k and norms of length ≥ 2k. Returns the numerical rank.
 Index qr(Eigen::Ref<Eigen::MatrixXd> A, double* tau, Index* perm, double* norms, double tol, bool pivot);
 
 // b ← Qᵀ b and b ← Q b using the first `count` reflectors of a qr() result (b has A.rows()).

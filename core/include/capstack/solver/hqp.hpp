@@ -35,8 +35,8 @@ inline constexpr double kInf = std::numeric_limits<double>::infinity();
 
 enum class Status : std::uint8_t {
   Solved,         // every level solved to optimality
-  RowsRejected,   // solved, but some rows were ignored as invalid (a NaN/Inf or |·| ≥ 1e100
-                  // coefficient, a NaN bound, l > u, l = +inf or u = −inf; finite bounds beyond
+  RowsRejected,   // solved, but some rows were ignored as invalid (a NaN/Inf coefficient or row
+                  // norm ≥ 1e100, a NaN bound, l > u, l = +inf or u = −inf; finite bounds beyond
                   // ±1e100 count as ±inf); see LevelResult::rejected_rows
   MaxIterations,  // iteration budget exhausted: x is feasible for the levels above the level
                   // being solved and improves that level; lower levels were not optimised
