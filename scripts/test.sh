@@ -9,5 +9,9 @@ jobs="$(nproc)"
 "$root/scripts/setup.sh" release
 ctest --preset release -j "$jobs"
 
+# Browser tests of the dashboard in headless Chromium against the release server (docs/dashboard.md).
+"$root/web/prepare.sh"
+node --test "$root/tests/browser/dashboard.test.mjs"
+
 "$root/scripts/setup.sh" asan
 ctest --preset asan -j "$jobs"

@@ -1,0 +1,572 @@
+// capstack dashboard: wires the WebSocket connection, the model, the 3-D view and the panels.
+// See docs/dashboard.md for what each panel shows and docs/protocol.md for the messages.
+
+import { Connection } from './connection.js';
+import { SceneView, escapeHtml } from './scene.js';
+import { StackPanel, fmtErr } from './stack.js';
+import { MatrixView } from './matrix.js';
+import { Plot } from './plot.js';
+import { SERIES } from './colors.js';
+import { SensorsPanel } from './sensors.js';
+
+const $ = (id) => document.getElementById(id);
+const TELEOP_PERIOD = 40; // ms between set_targets while dragging (25 Hz)
+const MAX_IN_FLIGHT = 8; // set_targets/heartbeats awaiting their ack before we skip a tick
+
+class App {
+  constructor() {
+    const proto = location.protocol === 'https:' ? 'wss:' : 'ws:';
+    const base = location.pathname.replace(/[^/]*$/, '');
+    this.conn = new Connection(`${proto}//${location.host}${base}ws`);
+    this.apiBase = base;
+    this.model = null;
+    this.modelVersion = -1;
+    this.stackVersion = -1;
+    this.state = null;
+    this.stateDirty = false;
+    this.role = 'observer';
+    this.operatorSession = null;
+    this.watchdogReason = null;
+    this.inFlight = 0;
+    this.lastLeaseRenewal = 0;
+    this.lastTeleopSend = 0;
+    this.finalSendPending = null;
+    this.plotPairs = new Set();
+    this.autoPicked = false;
+    this.errorsSeen = 0;
+    this.fps = 0;
+    this.frameMs = 0;
+    this.workMs = 0;
+    this.teleopSent = 0;
+    this.slowTicks = 0;
+
+    this.view = new SceneView($('view'));
+    this.stackPanel = new StackPanel($('stack'), this);
+    this.matrix = new MatrixView($('matrix'));
+    this.sensors = new SensorsPanel(this.view);
+    this.plots = {
+      dist: new Plot($('plot-dist'), { title: 'Pair distance', unit: ' cm', scale: 100, digits: 1, min: 0, empty: 'select pairs in the collision matrix' }),
+      err: new Plot($('plot-err'), { title: 'Task error', log: true, unit: '' }),
+      time: new Plot($('plot-time'), { title: 'Tick timing', unit: ' µs', scale: 1e6, digits: 0, min: 0 }),
+    };
+    this.bindUi();
+    this.bindConnection();
+    this.installTestHook();
+    this.conn.start();
+    this.loadModel();
+    requestAnimationFrame((t) => this.frame(t));
+    setInterval(() => this.slowTick(), 250);
+    setInterval(() => this.teleopTick(), TELEOP_PERIOD / 2);
+    setInterval(() => { for (const p of Object.values(this.plots)) p.draw(); this.matrix.draw(); }, 66);
+  }
+
+  // ------------------------------------------------------------------ model
+  async loadModel() {
+    try {
+      const r = await fetch(`${this.apiBase}api/model`, { cache: 'no-store' });
+      if (!r.ok) throw new Error(`HTTP ${r.status}`);
+      const m = await r.json();
+      this.setModel(m);
+    } catch (e) {
+      this.modelError = String(e.message || e);
+      setTimeout(() => this.loadModel(), 1500);
+    }
+  }
+
+  setModel(m) {
+    const first = !this.model;
+    this.model = m;
+    this.modelVersion = m.version;
+    this.modelError = null;
+    $('scenario-name').textContent = `${m.scenario} · ${m.robot} · ${m.joints.length} joints · ${m.capsules.length} capsules · ${m.pairs.length} pairs`;
+    this.view.setModel(m);
+    this.matrix.setModel(m);
+    this.stackPanel.setStack(m.stack);
+    $('stack-version').textContent = `version ${m.version}`;
+    if (first) {
+      const sel = $('push-link');
+      sel.innerHTML = m.links.map((l) => `<option>${escapeHtml(l.name)}</option>`).join('');
+      const tool = m.links.find((l) => /right.*tool/.test(l.name));
+      if (tool) sel.value = tool.name;
+    }
+    this.pairByIndex = new Map(m.pairs.map((p) => [p.index, p]));
+    this.refreshPairEditor();
+    this.updateDistanceRefs();
+    if (this.state) this.view.applyState(this.state);
+  }
+
+  scheduleModelReload() {
+    clearTimeout(this.modelTimer);
+    this.modelTimer = setTimeout(() => this.loadModel(), 60);
+  }
+
+  // ------------------------------------------------------------------ connection
+  bindConnection() {
+    const c = this.conn;
+    c.addEventListener('hello', (e) => {
+      const h = e.detail;
+      this.role = h.role;
+      this.leaseTimeout = h.lease_timeout || 0.2;
+      this.tokenRequired = h.token_required;
+      $('conn-server').textContent = `${h.server} (protocol ${h.protocol})`;
+      this.logEvent(`connected as session ${h.session} (${h.role})`);
+      this.scheduleModelReload();
+      this.updateRole();
+    });
+    c.addEventListener('statechange', (e) => {
+      const s = e.detail;
+      const pill = $('conn-pill');
+      pill.className = `pill ${s}`;
+      pill.textContent = s === 'waiting' ? 'reconnecting' : s;
+      $('btn-reconnect').hidden = s !== 'waiting';
+      if (s !== 'open') {
+        this.role = 'observer';
+        this.updateRole();
+      }
+    });
+    c.addEventListener('disconnected', (e) => {
+      this.logEvent(`disconnected (code ${e.detail.code}${e.detail.reason ? ', ' + e.detail.reason : ''})`, 'bad');
+    });
+    c.addEventListener('state', (e) => this.onState(e.detail));
+    c.addEventListener('event', (e) => this.onEvent(e.detail));
+    c.addEventListener('message', (e) => this.sensors.onMessage(e.detail));
+  }
+
+  onState(s) {
+    if (this.state && s.time + 1 < this.state.time) {
+      for (const p of Object.values(this.plots)) for (const ser of p.series.values()) ser.clear();
+    }
+    this.state = s;
+    this.stateDirty = true;
+    if (s.stack_version !== this.stackVersion) {
+      if (this.stackVersion !== -1) this.scheduleModelReload();
+      this.stackVersion = s.stack_version;
+    }
+    if (this.operatorSession !== s.operator) {
+      this.operatorSession = s.operator;
+      this.updateRole();
+    }
+    if (!this.model) return;
+    if (!this.autoPicked && s.pairs && s.pairs.length) {
+      // Start by following the three closest pairs (like the thesis's distance plots).
+      this.autoPicked = true;
+      [...s.pairs].sort((a, b) => a.d - b.d).slice(0, 3).forEach((p) => this.togglePlot(p.i, true));
+    }
+    // Plots: one sample per frame into ring buffers.
+    const t = s.time;
+    if (this.plotPairs.size) {
+      let j = 0;
+      for (const i of this.plotPairs) {
+        const p = s.pairs.find((x) => x.i === i);
+        const mp = this.pairByIndex.get(i);
+        if (mp) this.plots.dist.push(mp.name, SERIES[j % SERIES.length], t, p ? p.d : NaN);
+        j++;
+      }
+    }
+    let j = 0;
+    for (const lv of s.levels || []) {
+      for (const task of lv.tasks) {
+        if (task.error > 0 || this.plots.err.series.has(task.name)) {
+          this.plots.err.push(task.name, SERIES[(j + 4) % SERIES.length], t, task.error);
+        }
+        j++;
+      }
+    }
+    if (s.timing) {
+      this.plots.time.push('tick', '#5eb1ff', t, s.timing.total);
+      this.plots.time.push('solve', '#ff8a5e', t, s.timing.solve);
+      this.plots.time.push('distances', '#7fdbca', t, s.timing.distances);
+    }
+    this.matrix.update(s);
+    this.sensors.onState(s);
+  }
+
+  onEvent(ev) {
+    const who = ev.session !== undefined && ev.session !== null ? ` by session ${ev.session}${ev.session === this.conn.session ? ' (you)' : ''}` : '';
+    let text = ev.event, cls = '';
+    switch (ev.event) {
+      case 'task_pushed': case 'task_inserted': case 'task_moved':
+        text = `${ev.event.replace('task_', 'task ')} ${ev.task} → level ${ev.level}${who}`; this.scheduleModelReload(); break;
+      case 'task_popped': case 'task_removed': case 'task_updated':
+        text = `${ev.event.replace('task_', 'task ')} ${ev.task}${who}`; this.scheduleModelReload(); break;
+      case 'pair_updated':
+        text = `pair ${ev.pair}: ${ev.enabled ? 'enabled' : 'disabled'}, d_s ${ev.d_s}, d_i ${ev.d_i}, ε ${ev.epsilon}${who}`; this.scheduleModelReload(); break;
+      case 'object_appeared': case 'object_removed': text = `${ev.event.replace('_', ' ')}: ${ev.object}`; break;
+      case 'object_stale': text = `object ${ev.object} is stale (no update within its ttl)`; cls = 'warn'; break;
+      case 'estop': text = `E-STOP engaged${who}`; cls = 'bad'; break;
+      case 'estop_released': text = `e-stop released${who}`; break;
+      case 'watchdog':
+        this.watchdogReason = ev.state === 'lapsed' ? ev.reason : null;
+        text = ev.state === 'lapsed' ? `watchdog: robot holds (${ev.reason?.replace(/_/g, ' ')})` : 'watchdog recovered: following targets again';
+        cls = ev.state === 'lapsed' ? 'warn' : ''; break;
+      case 'operator':
+        this.operatorSession = ev.session;
+        text = ev.state === 'taken' ? `operator role taken by session ${ev.session}${ev.session === this.conn.session ? ' (you)' : ''}` : 'operator role released';
+        this.updateRole(); break;
+      case 'reset': text = `robot reset to home${who}`; break;
+      case 'joint_positions_set': text = `joint positions set${who}`; break;
+      case 'shutdown': text = 'server shutting down'; cls = 'bad'; break;
+    }
+    this.logEvent(text, cls, ev.time);
+  }
+
+  /** Sends a command; errors are shown as a toast. Resolves with the ack or null. */
+  async command(type, fields = {}, { quiet = false } = {}) {
+    try {
+      const ack = await this.conn.send(type, fields);
+      if (ack.stack) this.scheduleModelReload();
+      return ack;
+    } catch (e) {
+      if (!quiet) this.toast(`${type}: ${e.code === 'not_operator' ? 'take the operator role first' : e.message}`);
+      return null;
+    }
+  }
+
+  // ------------------------------------------------------------------ operator + teleoperation
+  isOperator() {
+    return this.conn.state === 'open' && this.conn.session != null && this.operatorSession === this.conn.session;
+  }
+
+  updateRole() {
+    const me = this.isOperator();
+    this.role = me ? 'operator' : 'observer';
+    const badge = $('role-badge');
+    badge.className = `badge ${me ? 'operator' : this.operatorSession != null ? 'other' : ''}`;
+    badge.textContent = me ? 'you are the operator' : this.operatorSession != null ? `operator: session ${this.operatorSession}` : 'observer · no operator';
+    const b = $('btn-operator');
+    b.textContent = me ? 'Give back' : 'Take operator';
+    b.classList.toggle('holding', me);
+    b.title = me ? 'Release the operator role (the robot holds until someone takes it)' : 'Take the operator role (needed to move targets, edit the stack and pairs)';
+    this.view.setGizmoEnabled($('opt-gizmos').checked);
+    $('btn-release').disabled = !me || !(this.state && this.state.estop);
+  }
+
+  async toggleOperator() {
+    if (this.isOperator()) {
+      await this.command('release_operator');
+      return;
+    }
+    const fields = {};
+    if (this.tokenRequired) {
+      let token = sessionStorage.getItem('capstack.token');
+      if (!token) token = prompt('Operator token');
+      if (!token) return;
+      fields.token = token;
+    }
+    const ack = await this.command('take_operator', fields);
+    if (ack) {
+      if (fields.token) sessionStorage.setItem('capstack.token', fields.token);
+      this.operatorSession = ack.session ?? this.conn.session;
+      this.lastLeaseRenewal = performance.now();
+      this.updateRole();
+    } else if (fields.token) sessionStorage.removeItem('capstack.token');
+  }
+
+  /** Runs every TELEOP_PERIOD/2: streams the dragged target, otherwise keeps the lease alive. */
+  teleopTick() {
+    if (!this.isOperator()) return;
+    const now = performance.now();
+    const h = this.view.activeDrag || this.finalSendPending;
+    if (h && now - this.lastTeleopSend >= TELEOP_PERIOD - 2) {
+      if (this.inFlight >= MAX_IN_FLIGHT) return;
+      const final = !this.view.activeDrag;
+      this.sendTarget(h, now, final);
+      if (final) this.finalSendPending = null;
+      return;
+    }
+    const leaseMs = (this.leaseTimeout || 0.2) * 1000;
+    if (now - this.lastLeaseRenewal >= Math.min(50, leaseMs / 4) && this.inFlight < MAX_IN_FLIGHT) {
+      this.lastLeaseRenewal = now;
+      this.inFlight++;
+      this.conn.send('heartbeat').catch(() => {}).finally(() => this.inFlight--);
+    }
+  }
+
+  sendTarget(h, now, final) {
+    const p = h.anchor.position;
+    const pos = [round(p.x), round(p.y), round(p.z)];
+    // Feed-forward velocity: the handle's filtered finite-difference velocity (zero on release).
+    const dt = (now - (h.lastSentAt || now)) / 1000;
+    const v = h.vel || (h.vel = [0, 0, 0]);
+    if (h.lastSent && dt > 0 && !final) {
+      for (let k = 0; k < 3; k++) v[k] = 0.6 * v[k] + 0.4 * ((pos[k] - h.lastSent[k]) / dt);
+    } else if (final) v.fill(0);
+    h.lastSent = pos;
+    h.lastSentAt = now;
+    let spec;
+    switch (h.kind) {
+      case 'gaze': spec = { point: pos }; break;
+      case 'point': spec = { points: { [h.point]: pos } }; break;
+      case 'orientation': spec = { orientation: quat(h.anchor.quaternion) }; break;
+      case 'pose': spec = { position: pos, orientation: quat(h.anchor.quaternion), velocity: v.map(round) }; break;
+      default: spec = { position: pos, velocity: v.map(round) };
+    }
+    this.lastTeleopSend = now;
+    this.lastLeaseRenewal = now;
+    this.inFlight++;
+    this.teleopSent++;
+    this.conn.send('set_targets', { targets: { [h.task]: spec } })
+      .catch((e) => { if (e.code !== 'disconnected') this.toast(`set_targets: ${e.message}`); })
+      .finally(() => this.inFlight--);
+  }
+
+  // ------------------------------------------------------------------ e-stop
+  estop() {
+    this.conn.send('estop').then(() => this.toast('E-stop engaged: every joint velocity is zero', 'ok'))
+      .catch((e) => this.toast(`E-STOP NOT SENT: ${e.message}`));
+  }
+
+  // ------------------------------------------------------------------ UI
+  bindUi() {
+    $('btn-estop').addEventListener('click', () => this.estop());
+    $('btn-release').addEventListener('click', () => this.command('release_estop'));
+    $('btn-operator').addEventListener('click', () => this.toggleOperator());
+    $('btn-reconnect').addEventListener('click', () => this.conn.reconnectNow());
+    $('btn-reset').addEventListener('click', () => this.command('reset'));
+    $('sel-rate').addEventListener('change', (e) => this.command('subscribe', { state: true, events: true, rate: Number(e.target.value) }));
+    window.addEventListener('keydown', (e) => {
+      const typing = e.target.closest && e.target.closest('input, select, textarea');
+      if (e.key === 'Escape' || (e.code === 'Space' && !typing)) {
+        e.preventDefault();
+        this.estop();
+      } else if (!typing && (e.key === 'r' || e.key === 't')) {
+        this.view.setGizmoMode(e.key === 'r' ? 'rotate' : 'translate');
+      }
+    });
+    $('opt-frames').addEventListener('change', (e) => this.view.setShowFrames(e.target.checked));
+    $('opt-far').addEventListener('change', (e) => { this.view.showFarPairs = e.target.checked; if (this.state) this.view.applyState(this.state); });
+    $('opt-gizmos').addEventListener('change', (e) => this.view.setGizmoEnabled(e.target.checked));
+    $('btn-view-reset').addEventListener('click', () => {
+      this.view.resetCamera();
+    });
+    this.view.addEventListener('dragstart', (e) => {
+      if (!this.isOperator()) this.toast('Take the operator role to move targets');
+      this.lastTeleopSend = 0;
+      e.detail.lastSent = null;
+    });
+    this.view.addEventListener('dragend', (e) => { if (this.isOperator()) this.finalSendPending = e.detail; });
+
+    // stack
+    $('btn-pop').addEventListener('click', () => this.command('pop_task'));
+    $('btn-push-toggle').addEventListener('click', () => { $('push-form').hidden = !$('push-form').hidden; });
+    $('push-form').addEventListener('submit', (e) => {
+      e.preventDefault();
+      const f = new FormData(e.target);
+      const task = { name: f.get('name'), type: f.get('type') };
+      if (task.type !== 'posture') task.link = f.get('link');
+      if (task.type === 'posture') task.reference = 'home';
+      const gain = Number(f.get('gain'));
+      if (Number.isFinite(gain)) task.gain = gain;
+      const level = f.get('level');
+      if (level === '' || level === null) this.command('push_task', { task });
+      else this.command('insert_task', { level: Number(level), share: f.get('share') === 'on', task });
+    });
+
+    // collision matrix
+    this.matrix.addEventListener('select', (e) => { this.selectedPair = e.detail; this.matrix.selected = e.detail; this.matrix.dirty = true; this.refreshPairEditor(); });
+    this.matrix.addEventListener('toggle', (e) => {
+      const p = this.pairByIndex.get(e.detail);
+      if (p) this.command(p.enabled ? 'disable_pair' : 'enable_pair', pairRef(p, this.state));
+    });
+    $('pe-enabled').addEventListener('change', (e) => {
+      const p = this.pairByIndex.get(this.selectedPair);
+      if (p) this.command(e.target.checked ? 'enable_pair' : 'disable_pair', pairRef(p, this.state)).then((a) => { if (!a) e.target.checked = p.enabled; });
+    });
+    $('pe-plot').addEventListener('change', (e) => this.togglePlot(this.selectedPair, e.target.checked));
+    $('pe-apply').addEventListener('click', () => {
+      const p = this.pairByIndex.get(this.selectedPair);
+      if (!p) return;
+      const params = {};
+      for (const [id, k] of [['pe-eps', 'epsilon'], ['pe-ds', 'd_s'], ['pe-di', 'd_i']]) {
+        const v = Number($(id).value);
+        if ($(id).value !== '' && Number.isFinite(v)) params[k] = v;
+      }
+      this.command('update_pair', { ...pairRef(p, this.state), params });
+    });
+  }
+
+  refreshPairEditor() {
+    const p = this.pairByIndex?.get(this.selectedPair);
+    $('pair-editor').hidden = !p;
+    if (!p) return;
+    $('pe-name').textContent = p.name;
+    $('pe-enabled').checked = p.enabled;
+    $('pe-plot').checked = this.plotPairs.has(p.index);
+    for (const [id, k] of [['pe-eps', 'epsilon'], ['pe-ds', 'd_s'], ['pe-di', 'd_i']]) {
+      if (document.activeElement !== $(id)) $(id).value = p[k];
+    }
+  }
+
+  togglePlot(i, on) {
+    const p = this.pairByIndex?.get(i);
+    if (!p) return;
+    if (on) this.plotPairs.add(i); else { this.plotPairs.delete(i); this.plots.dist.remove(p.name); }
+    this.matrix.plotted = this.plotPairs;
+    this.matrix.dirty = true;
+    this.updateDistanceRefs();
+  }
+
+  updateDistanceRefs() {
+    const refs = [];
+    const ds = new Set(), di = new Set();
+    for (const i of this.plotPairs) {
+      const p = this.pairByIndex?.get(i);
+      if (p) { ds.add(p.d_s); di.add(p.d_i); }
+    }
+    for (const v of ds) refs.push({ value: v, color: '#ef4444', label: `d_s ${(v * 100).toFixed(1)} cm` });
+    for (const v of di) refs.push({ value: v, color: '#f9ad29aa', label: `d_i ${(v * 100).toFixed(1)} cm`, dash: [2, 4] });
+    this.plots.dist.setRefs(refs);
+  }
+
+  logEvent(text, cls = '', time) {
+    const ul = $('events');
+    const li = document.createElement('li');
+    if (cls) li.className = cls;
+    const t = time !== undefined ? `${time.toFixed(2)} s` : new Date().toLocaleTimeString();
+    li.innerHTML = `<span class="t">${t}</span>${escapeHtml(text)}`;
+    ul.prepend(li);
+    while (ul.children.length > 80) ul.lastChild.remove();
+  }
+
+  toast(text, kind = '') {
+    const el = $('toast');
+    el.textContent = text;
+    el.className = `toast ${kind}`;
+    el.hidden = false;
+    clearTimeout(this.toastTimer);
+    this.toastTimer = setTimeout(() => { el.hidden = true; }, 3500);
+  }
+
+  // ------------------------------------------------------------------ loops
+  frame(t) {
+    requestAnimationFrame((tt) => this.frame(tt));
+    const t0 = performance.now();
+    if (this.lastFrameT) {
+      const dt = t - this.lastFrameT;
+      this.frameMs = this.frameMs ? 0.95 * this.frameMs + 0.05 * dt : dt;
+    }
+    this.lastFrameT = t;
+    this.frames = (this.frames || 0) + 1;
+    if (this.stateDirty && this.model) {
+      this.stateDirty = false;
+      this.view.applyState(this.state);
+    }
+    this.view.render();
+    const work = performance.now() - t0;
+    this.workMs = this.workMs ? 0.95 * this.workMs + 0.05 * work : work;
+  }
+
+  slowTick() {
+    const c = this.conn;
+    const now = performance.now();
+    if (this.fpsT) this.fps = ((this.frames - this.fpsFrames) * 1000) / (now - this.fpsT);
+    this.fpsT = now;
+    this.fpsFrames = this.frames || 0;
+    if (++this.slowTicks % 4 === 0) this.view.adaptResolution(this.fps, this.workMs);
+    $('perf').textContent = `${this.fps.toFixed(0)} fps · frame ${this.workMs.toFixed(1)} ms · ${this.view.renderer.info.render.calls} draws` +
+      (this.view.pixelRatio < this.view.maxPixelRatio ? ` · resolution ×${this.view.pixelRatio.toFixed(1)}` : '');
+    $('conn-session').textContent = c.session != null ? `${c.session} · ${this.role}` : '—';
+    $('conn-rtt').textContent = Number.isFinite(c.rtt) ? `${(c.rtt * 1000).toFixed(1)} ms (last ${(c.rttLast * 1000).toFixed(1)})` : '—';
+    const age = c.frameAge();
+    $('conn-age').textContent = Number.isFinite(age) ? `${(age * 1000).toFixed(0)} ms ago` : 'none yet';
+    $('conn-age').className = age > 0.5 ? 'warn' : '';
+    $('conn-frames').textContent = `${c.framesReceived} received · ${c.receiveRate().toFixed(0)} Hz`;
+    $('conn-dropped').textContent = String(c.framesDropped);
+    if (c.state === 'waiting') $('conn-pill').textContent = `reconnecting in ${Math.max(0, (c.reconnectAt - now) / 1000).toFixed(1)} s`;
+    const s = this.state;
+    if (s) $('conn-control').textContent = `tick ${s.tick} · t ${s.time.toFixed(1)} s · ${s.status} (${s.iterations} it) · jitter ${(s.timing.jitter * 1e6).toFixed(0)} µs`;
+    // Idle round-trip probe: an observer sends nothing else, so re-send its subscription every 2 s.
+    if (c.state === 'open' && !this.isOperator() && now - (this.lastProbe || 0) > 2000) {
+      this.lastProbe = now;
+      c.send('subscribe', { ...c.subscription }).catch(() => {});
+    }
+    if (s) this.stackPanel.update(s);
+    $('btn-estop').classList.toggle('engaged', !!(s && s.estop));
+    $('btn-release').disabled = !this.isOperator() || !(s && s.estop);
+    this.refreshPairEditorDistance();
+    this.explain();
+  }
+
+  refreshPairEditorDistance() {
+    if (this.selectedPair === undefined || !this.state) return;
+    const sp = this.state.pairs.find((p) => p.i === this.selectedPair);
+    $('pe-d').textContent = sp ? `d = ${(sp.d * 100).toFixed(1)} cm${sp.active ? ' · active' : ''}` : 'culled (far apart)';
+  }
+
+  /** One or two sentences on what the controller is doing right now. */
+  explain() {
+    const el = $('explain');
+    const c = this.conn, s = this.state, m = this.model;
+    const msg = $('view-msg');
+    if (c.state !== 'open') {
+      el.innerHTML = `<span class="bad">Not connected</span> — ${c.state === 'waiting' ? 'retrying with back-off' : 'connecting'}; the view shows the last known state.`;
+      msg.hidden = false;
+      msg.className = 'overlay-msg';
+      msg.textContent = c.state === 'waiting' ? 'Connection lost — reconnecting…' : 'Connecting…';
+      return;
+    }
+    if (!s || !m) {
+      el.textContent = this.modelError ? `Waiting for /api/model (${this.modelError})…` : 'Waiting for the first state frame…';
+      return;
+    }
+    if (s.estop) {
+      msg.hidden = false;
+      msg.className = 'overlay-msg is-estop';
+      msg.textContent = 'E-STOP — every joint velocity is zero';
+    } else msg.hidden = true;
+    const parts = [];
+    if (s.estop) parts.push('<span class="bad">E-stop engaged:</span> every joint velocity is zero until the operator releases it.');
+    else if (s.watchdog) parts.push(`<span class="warn">Holding still:</span> ${this.watchdogReason === 'operator_released' ? 'the operator gave the role back' : this.watchdogReason === 'operator_disconnected' ? 'the operator disconnected' : this.watchdogReason === 'lease_timeout' ? "the operator's lease lapsed" : 'no live operator lease'} — take the operator role to drive it.`);
+    else if (s.held) parts.push('<span class="warn">Velocities held at zero this tick.</span>');
+    const active = s.pairs.filter((p) => p.active);
+    const evalN = s.pairs.length;
+    let closest = null;
+    for (const p of s.pairs) if (!closest || p.d < closest.d) closest = p;
+    const lvN = m.stack.length;
+    let worst = null;
+    for (const lv of s.levels) for (const t of lv.tasks) if (t.error > 0 && (!worst || t.error > worst.error)) worst = t;
+    parts.push(`<b>${lvN} priority levels</b> solved at ${m.rate} Hz (${s.status}, ${s.iterations} it, ${(s.timing.total * 1e6).toFixed(0)} µs/tick).`);
+    parts.push(`${evalN} of ${evalN + s.culled} pairs evaluated; ` +
+      (active.length ? `<span class="warn">${active.length} collision constraint${active.length > 1 ? 's' : ''} active</span>` : 'no collision constraint active') +
+      (closest ? ` — closest <b>${escapeHtml(closest.name)}</b> ${(closest.d * 100).toFixed(1)} cm` : '') + '.');
+    if (worst) parts.push(`Largest task error: <b>${escapeHtml(worst.name)}</b> ${fmtErr(worst.error)}.`);
+    if (!this.isOperator() && !s.estop && !s.watchdog) parts.push(s.operator == null ? 'Take the operator role to drag the yellow targets.' : '');
+    el.innerHTML = parts.join(' ');
+  }
+
+  // ------------------------------------------------------------------ read-only test hook
+  installTestHook() {
+    const app = this;
+    window.capstack = Object.freeze({
+      ready: () => !!(app.model && app.state && app.view.capsuleCount() > 0),
+      capsuleCount: () => app.view.capsuleCount(),
+      pairLineCount: () => app.view.pairCount,
+      modelVersion: () => app.modelVersion,
+      connection: () => ({ state: app.conn.state, session: app.conn.session, rtt: app.conn.rtt, framesReceived: app.conn.framesReceived,
+        framesDropped: app.conn.framesDropped, age: app.conn.frameAge(), connects: app.conn.connects }),
+      role: () => app.role,
+      lastState: () => app.state && JSON.parse(JSON.stringify({ seq: app.state.seq, q: app.state.q, estop: app.state.estop, operator: app.state.operator,
+        targets: app.state.targets, capsules: app.state.capsules })),
+      targetNames: () => [...app.view.targets.keys()],
+      /** Screen position (CSS px, page coordinates) of a target handle's centre. */
+      targetScreen: (key) => { const h = app.view.targets.get(key); return h ? app.view.screenOf(h.anchor) : null; },
+      targetPosition: (key) => { const h = app.view.targets.get(key); return h ? h.anchor.position.toArray() : null; },
+      teleopSent: () => app.teleopSent,
+      perf: () => ({ fps: app.fps, frameMs: app.frameMs, workMs: app.workMs, calls: app.view.renderer.info.render.calls,
+        geometries: app.view.renderer.info.memory.geometries, textures: app.view.renderer.info.memory.textures,
+        programs: app.view.renderer.info.programs?.length ?? 0, heap: performance.memory ? performance.memory.usedJSHeapSize : null }),
+    });
+  }
+}
+
+function round(x) { return Math.round(x * 1e5) / 1e5; }
+function quat(q) { return [round(q.x), round(q.y), round(q.z), round(q.w)]; }
+function pairRef(p, state) {
+  if (p.b != null) return { a: p.a, b: p.b };
+  // object pair: (capsule, object name); the slot's current object comes from the state frame
+  const name = state?.objects?.[p.object_slot]?.name ?? p.name.split('|')[1];
+  return { a: p.a, b: name };
+}
+
+window.addEventListener('error', (e) => console.error('dashboard error:', e.message));
+new App();

@@ -1,0 +1,173 @@
+// The collision matrix: capsules as rows, capsules (lower triangle) and object slots as columns;
+// each cell a pair of /api/model coloured by its distance in the latest state frame.
+
+import { distanceCss } from './colors.js';
+
+export class MatrixView extends EventTarget {
+  constructor(canvas) {
+    super();
+    this.canvas = canvas;
+    this.ctx = canvas.getContext('2d');
+    this.model = null;
+    this.dist = new Float32Array(0); // per pair index: distance in the latest frame, NaN = culled
+    this.active = new Uint8Array(0);
+    this.selected = -1;
+    this.hover = -1;
+    this.plotted = new Set();
+    this.dirty = true;
+    canvas.addEventListener('click', (e) => {
+      const i = this.pairAt(e);
+      if (i < 0) return;
+      this.dispatchEvent(new CustomEvent(e.shiftKey ? 'toggle' : 'select', { detail: i }));
+    });
+    canvas.addEventListener('pointermove', (e) => {
+      const i = this.pairAt(e);
+      if (i !== this.hover) { this.hover = i; this.dirty = true; }
+      const p = i >= 0 ? this.model.pairs[this.pos.get(i)] : null;
+      const d = i >= 0 ? this.dist[i] : NaN;
+      canvas.title = p ? `${p.name}: ${Number.isFinite(d) ? (d * 100).toFixed(1) + ' cm' : 'culled (far)'}` +
+        `${p.enabled ? '' : ' — disabled'}\nd_s ${p.d_s} · d_i ${p.d_i} · ε ${p.epsilon}` : '';
+    });
+    canvas.addEventListener('pointerleave', () => { this.hover = -1; this.dirty = true; });
+  }
+
+  setModel(model) {
+    this.model = model;
+    const n = model.capsules.length, k = model.object_capacity || 0;
+    this.names = model.capsules.map((c) => c.name);
+    this.cols = n + k;
+    this.cell = new Map(); // "r,c" -> pair index
+    this.cellOf = new Map(); // pair index -> [r, c]
+    this.pos = new Map(); // pair index -> position in model.pairs
+    const idx = new Map(this.names.map((x, i) => [x, i]));
+    model.pairs.forEach((p, j) => {
+      this.pos.set(p.index, j);
+      let r = idx.get(p.a), c;
+      if (p.b == null) c = n + (p.object_slot ?? 0);
+      else {
+        c = idx.get(p.b);
+        if (c > r) [r, c] = [c, r];
+      }
+      if (r === undefined || c === undefined) return;
+      this.cell.set(`${r},${c}`, p.index);
+      this.cellOf.set(p.index, [r, c]);
+    });
+    const maxIndex = model.pairs.reduce((m, p) => Math.max(m, p.index), -1) + 1;
+    if (this.dist.length !== maxIndex) {
+      this.dist = new Float32Array(maxIndex);
+      this.active = new Uint8Array(maxIndex);
+    }
+    this.dist.fill(NaN);
+    this.layout();
+    this.dirty = true;
+  }
+
+  layout() {
+    const wrapW = this.canvas.parentElement.clientWidth || 350;
+    this.labelW = 78;
+    this.labelH = 64;
+    this.cs = Math.max(8, Math.min(16, Math.floor((wrapW - this.labelW - 4) / Math.max(1, this.cols))));
+    const w = this.labelW + this.cols * this.cs + 2, h = this.labelH + this.names.length * this.cs + 2;
+    const dpr = Math.min(window.devicePixelRatio || 1, 2);
+    this.canvas.width = Math.round(w * dpr);
+    this.canvas.height = Math.round(h * dpr);
+    this.canvas.style.width = `${w}px`;
+    this.canvas.style.height = `${h}px`;
+    this.dpr = dpr;
+  }
+
+  update(s) {
+    if (!this.model) return;
+    this.dist.fill(NaN);
+    this.active.fill(0);
+    for (const p of s.pairs || []) {
+      if (p.i < this.dist.length) { this.dist[p.i] = p.d; this.active[p.i] = p.active ? 1 : 0; }
+    }
+    this.objectNames = (s.objects || []).map((o) => o.name);
+    this.dirty = true;
+  }
+
+  pairAt(e) {
+    if (!this.model) return -1;
+    const r = this.canvas.getBoundingClientRect();
+    const x = e.clientX - r.left - this.labelW, y = e.clientY - r.top - this.labelH;
+    if (x < 0 || y < 0) return -1;
+    const row = Math.floor(y / this.cs), col = Math.floor(x / this.cs);
+    return this.cell.get(`${row},${col}`) ?? -1;
+  }
+
+  draw() {
+    if (!this.dirty || !this.model) return;
+    this.dirty = false;
+    const { ctx, cs, labelW, labelH } = this;
+    const n = this.names.length;
+    ctx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
+    ctx.clearRect(0, 0, this.canvas.width, this.canvas.height);
+    ctx.font = `${Math.min(11, cs)}px system-ui, sans-serif`;
+    ctx.fillStyle = '#8194a9';
+    ctx.textAlign = 'right';
+    ctx.textBaseline = 'middle';
+    const hoverCell = this.hover >= 0 ? this.cellOf.get(this.hover) : null;
+    for (let r = 0; r < n; r++) {
+      ctx.fillStyle = hoverCell && hoverCell[0] === r ? '#d7e0ea' : '#8194a9';
+      ctx.fillText(short(this.names[r]), labelW - 4, labelH + r * cs + cs / 2);
+    }
+    for (let c = 0; c < this.cols; c++) {
+      ctx.save();
+      ctx.translate(labelW + c * cs + cs / 2, labelH - 4);
+      ctx.rotate(-Math.PI / 3);
+      ctx.textAlign = 'left';
+      ctx.fillStyle = hoverCell && hoverCell[1] === c ? '#d7e0ea' : c >= n ? '#b58cff' : '#8194a9';
+      const label = c < n ? short(this.names[c]) : (this.objectNames?.[c - n] ?? `object ${c - n}`);
+      ctx.fillText(label, 0, 0);
+      ctx.restore();
+    }
+    // object column separator
+    ctx.strokeStyle = '#3a4d63';
+    ctx.beginPath();
+    ctx.moveTo(labelW + n * cs + 0.5, labelH);
+    ctx.lineTo(labelW + n * cs + 0.5, labelH + n * cs);
+    ctx.stroke();
+    for (const p of this.model.pairs) {
+      const rc = this.cellOf.get(p.index);
+      if (!rc) continue;
+      const x = labelW + rc[1] * cs, y = labelH + rc[0] * cs;
+      const d = this.dist[p.index];
+      if (!p.enabled) {
+        ctx.fillStyle = '#1c2430';
+        ctx.fillRect(x + 1, y + 1, cs - 2, cs - 2);
+        ctx.strokeStyle = '#4a5566';
+        ctx.beginPath();
+        ctx.moveTo(x + 2, y + cs - 2);
+        ctx.lineTo(x + cs - 2, y + 2);
+        ctx.stroke();
+      } else if (p.b == null && !this.objectNames?.[rc[1] - n]) {
+        ctx.strokeStyle = '#263243'; // empty object slot
+        ctx.strokeRect(x + 1.5, y + 1.5, cs - 3, cs - 3);
+      } else {
+        ctx.fillStyle = Number.isFinite(d) ? distanceCss(d, p.d_s, p.d_i, d >= p.d_i ? 0.55 : 1) : '#2a3544';
+        ctx.fillRect(x + 1, y + 1, cs - 2, cs - 2);
+        if (this.active[p.index]) {
+          ctx.strokeStyle = '#fff';
+          ctx.strokeRect(x + 1.5, y + 1.5, cs - 3, cs - 3);
+        }
+      }
+      if (this.plotted.has(p.index)) {
+        ctx.fillStyle = '#0b1016';
+        ctx.beginPath();
+        ctx.arc(x + cs / 2, y + cs / 2, Math.max(1.5, cs / 6), 0, Math.PI * 2);
+        ctx.fill();
+      }
+      if (p.index === this.selected || p.index === this.hover) {
+        ctx.strokeStyle = p.index === this.selected ? '#5eb1ff' : '#d7e0ea';
+        ctx.lineWidth = 1.5;
+        ctx.strokeRect(x + 0.5, y + 0.5, cs - 1, cs - 1);
+        ctx.lineWidth = 1;
+      }
+    }
+  }
+}
+
+function short(name) {
+  return name.length > 13 ? name.slice(0, 12) + '…' : name;
+}

@@ -1,0 +1,131 @@
+// The stack panel: one card per priority level with its tasks, their error (bar on a log scale),
+// gain/damping fields and push/pop/move/remove controls that map onto the protocol's stack
+// commands (push_task, insert_task, pop_task, move_task, remove_task, update_task).
+
+import { escapeHtml } from './scene.js';
+
+export class StackPanel {
+  constructor(root, app) {
+    this.root = root;
+    this.app = app;
+    this.rows = new Map(); // task name -> {err, bar, active}
+    this.levelHeads = [];
+    this.stack = null;
+    root.addEventListener('click', (e) => this.onClick(e));
+    root.addEventListener('change', (e) => this.onChange(e));
+  }
+
+  setStack(stack) {
+    this.stack = stack;
+    this.rows.clear();
+    this.levelHeads = [];
+    const html = [];
+    stack.forEach((level, k) => {
+      html.push(`<li class="level" data-level="${k}"><div class="level-head"><b>Level ${k}</b>` +
+        `<span class="rows"></span><span class="act"></span></div>`);
+      for (const t of level) {
+        const n = escapeHtml(t.name);
+        const what = t.link ? `${escapeHtml(t.type)} · ${escapeHtml(t.link)}` : escapeHtml(t.type);
+        html.push(`<div class="task" data-task="${n}" data-level="${k}">` +
+          `<div class="tname" title="${what}">${n}<small>${what}</small></div>` +
+          `<div class="tools">` +
+          `<label title="gain (update_task)">K<input type="number" step="any" min="0" data-param="gain" value="${num(t.gain)}" ${t.gain === undefined ? 'disabled' : ''}></label>` +
+          `<label title="damping (update_task)">λ<input type="number" step="any" min="0" data-param="damping" value="${num(t.damping)}" ${t.damping === undefined ? 'disabled' : ''}></label>` +
+          `<button class="btn" data-act="up" title="Move to a level of its own above">↑</button>` +
+          `<button class="btn" data-act="down" title="Move to a level of its own below">↓</button>` +
+          `<button class="btn" data-act="share" title="Join the level above (same priority)" ${k === 0 ? 'disabled' : ''}>⇡</button>` +
+          `<button class="btn" data-act="remove" title="Remove this task">✕</button>` +
+          `</div><div class="bar" title="error norm (log scale)"><i style="width:0"></i></div><div class="err"></div>` +
+          `<div class="active-list"></div></div>`);
+      }
+      html.push('</li>');
+    });
+    this.root.innerHTML = html.join('');
+    for (const el of this.root.querySelectorAll('.task')) {
+      this.rows.set(el.dataset.task, {
+        err: el.querySelector('.err'), bar: el.querySelector('.bar i'), active: el.querySelector('.active-list'),
+        type: stack[+el.dataset.level].find((t) => t.name === el.dataset.task)?.type,
+      });
+    }
+    for (const el of this.root.querySelectorAll('.level')) {
+      this.levelHeads.push({ rows: el.querySelector('.rows'), act: el.querySelector('.act') });
+    }
+  }
+
+  /** Live values from a state frame (called at a few Hz). */
+  update(s) {
+    if (!this.stack || !s.levels) return;
+    s.levels.forEach((lv, k) => {
+      const h = this.levelHeads[k];
+      if (!h) return;
+      h.rows.textContent = `${lv.rows} rows · residual ${fmtErr(lv.residual)}`;
+      h.act.textContent = lv.active ? `${lv.active} active` : '';
+      h.act.classList.toggle('on', lv.active > 0);
+      for (const t of lv.tasks) {
+        const r = this.rows.get(t.name);
+        if (!r) continue;
+        r.err.textContent = `error ${fmtErr(t.error)}`;
+        const w = Math.max(0, Math.min(1, (Math.log10(Math.max(t.error, 1e-6)) + 4) / 4.5));
+        r.bar.style.width = `${(w * 100).toFixed(1)}%`;
+        r.bar.style.background = t.error > 0.05 ? 'var(--amber)' : 'var(--accent)';
+        if (r.type === 'collision') {
+          const act = [];
+          for (const p of s.pairs || []) if (p.active) act.push(p);
+          act.sort((a, b) => a.d - b.d);
+          r.active.textContent = act.length
+            ? `active: ${act.slice(0, 4).map((p) => `${p.name} ${(p.d * 100).toFixed(1)} cm`).join(', ')}${act.length > 4 ? ` +${act.length - 4}` : ''}`
+            : '';
+        } else if (r.type === 'joint_limits') {
+          r.active.textContent = lv.active ? `${lv.active} joint limit rows active` : '';
+        }
+      }
+    });
+  }
+
+  levelOf(name) {
+    return this.stack.findIndex((lv) => lv.some((t) => t.name === name));
+  }
+
+  onClick(e) {
+    const btn = e.target.closest('button[data-act]');
+    if (!btn) return;
+    const task = btn.closest('.task').dataset.task;
+    const k = this.levelOf(task);
+    const alone = this.stack[k].length === 1;
+    const last = this.stack.length - 1;
+    switch (btn.dataset.act) {
+      case 'remove':
+        this.app.command('remove_task', { name: task });
+        break;
+      case 'up': // indices count after removal: alone -> swap with the level above; else split above
+        if (alone && k === 0) return;
+        this.app.command('move_task', { name: task, level: alone ? k - 1 : k, share: false });
+        break;
+      case 'down':
+        if (alone && k === last) return;
+        this.app.command('move_task', { name: task, level: k + 1, share: false });
+        break;
+      case 'share':
+        if (k === 0) return;
+        this.app.command('move_task', { name: task, level: k - 1, share: true });
+        break;
+    }
+  }
+
+  onChange(e) {
+    const input = e.target.closest('input[data-param]');
+    if (!input) return;
+    const task = input.closest('.task').dataset.task;
+    const v = Number(input.value);
+    if (!Number.isFinite(v)) return;
+    this.app.command('update_task', { name: task, params: { [input.dataset.param]: v } });
+  }
+}
+
+function num(v) { return v === undefined ? '' : String(v); }
+export function fmtErr(e) {
+  if (!Number.isFinite(e)) return '–';
+  if (e === 0) return '0';
+  if (e < 1e-3) return e.toExponential(1);
+  return e < 1 ? e.toFixed(4) : e.toFixed(2);
+}
