@@ -1,0 +1,162 @@
+// Closest points between two 3-D line segments: the raw kernel behind the capsule distance
+// (Knese 2014, section 3.1.3, eqs. 3.5-3.13), on plain doubles so that it can be used on Eigen
+// vectors (via .data()), on struct-of-arrays batches, or on anything else holding 3 contiguous
+// doubles. Header-inline so that callers in hot loops can inline it; no allocation, no exceptions.
+//
+// Robustness beyond the textbook (Cramer's rule with det = |dA|^2 |dB|^2 - (dA.dB)^2):
+//  * The line-line parameter uses the cross-product form s = ((dB x r) . n) / |n|^2, n = dA x dB.
+//    When the segments are within ~0.6 degrees of parallel, n is recomputed with an error-free
+//    difference of products (fma), so the relative error of n stays ~eps at any angle instead
+//    of ~eps / sin(angle) (and ~eps / sin^2(angle) for the det = ac - b^2 form). Together with
+//    the clamping order below, the distance stays accurate down to sin(angle) = kParallelSine
+//    (about one ulp of direction for unit-length segments); below it the segments are treated
+//    as parallel.
+//  * Parallel (and anti-parallel) segments: s is the midpoint of the overlap of A with the
+//    projection of B onto A's line (or the nearest end point if they do not overlap). This is
+//    deterministic and continuous while the segments slide along each other.
+//  * Zero-length segments (points / spheres) are handled explicitly.
+//  * The connecting vector is computed as (pA - pB) + s dA - t dB, i.e. from differences of the
+//    inputs, so its accuracy depends on the size of the configuration, not on how far it is
+//    from the frame origin.
+// Accuracy (tested against long-double references, geometry_segment_test):
+//   |distance - exact| <= 1e-15 * S,  S = |pA - pB| + |qA - pA| + |qB - pB|
+// (largest measured: 2.9e-16 * S), independent of how far the segments are from the origin:
+// e.g. <= 1e-15 m for metre-sized configurations at 1e3 m from the origin.
+#pragma once
+
+#include <cmath>
+#include <limits>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+// The kernels are meant to be inlined into hot loops; GCC's size heuristics otherwise refuse.
+#if defined(__GNUC__)
+#define CAPSTACK_GEOMETRY_INLINE inline __attribute__((always_inline))
+#else
+#define CAPSTACK_GEOMETRY_INLINE inline
+#endif
+
+namespace capstack::geometry {
+
+// Below this sine of the angle between the segments they are treated as parallel. The extra
+// distance error this choice can introduce is <= kParallelSine * min(|dA|, |dB|).
+inline constexpr double kParallelSine = 1e-16;
+
+// Result of closest_points_segment_segment(). Units are those of the inputs (m).
+struct SegmentClosestPoints {
+  double s = 0.0;         // parameter of the closest point on A: A(s) = pA + s (qA - pA), s in [0, 1]
+  double t = 0.0;         // parameter of the closest point on B: B(t) = pB + t (qB - pB), t in [0, 1]
+  double v[3] = {0.0, 0.0, 0.0};  // A(s) - B(t) (points from B to A)
+  double distance = 0.0;  // |v| >= 0
+  bool parallel = false;  // treated as parallel, or at least one segment has zero length
+};
+
+namespace detail {
+
+inline double dot3(const double* a, const double* b) noexcept {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+inline void cross3(const double* a, const double* b, double* out) noexcept {
+  out[0] = a[1] * b[2] - a[2] * b[1];
+  out[1] = a[2] * b[0] - a[0] * b[2];
+  out[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+// a x b with each component correctly rounded up to ~1.5 ulp (Kahan's difference of products).
+// Out of line: it is only needed for nearly parallel segments.
+void cross3_accurate(const double* a, const double* b, double* out) noexcept;
+
+// Clamp to [0, 1]; NaN maps to 0 so the result is always a valid parameter. Branch-free:
+// the clamping pattern is data dependent and mispredicts badly as a branch.
+inline double clamp01(double x) noexcept {
+#if defined(__SSE2__)
+  // maxsd returns its second operand when the first is NaN.
+  const __m128d lo = _mm_max_sd(_mm_set_sd(x), _mm_setzero_pd());
+  return _mm_cvtsd_f64(_mm_min_sd(lo, _mm_set_sd(1.0)));
+#else
+  const double y = 0.0 < x ? x : 0.0;
+  return y < 1.0 ? y : 1.0;
+#endif
+}
+
+// Segments this close to parallel get the error-free cross product (sin^2 of ~0.57 degrees).
+inline constexpr double kAccurateCrossSine2 = 1e-4;
+// Squared lengths at or below this are points (below it, divisions could overflow or underflow).
+inline constexpr double kMinSquaredLength = std::numeric_limits<double>::min();
+
+}  // namespace detail
+
+// Closest points between segment A = [pA, qA] and segment B = [pB, qB].
+// Inputs: pointers to 3 doubles each (x, y, z), all in the same frame, finite. Segments may have
+// zero length. The returned s, t are always in [0, 1]; for ties (parallel overlap) the choice is
+// the one described at the top of this file.
+CAPSTACK_GEOMETRY_INLINE SegmentClosestPoints closest_points_segment_segment(const double* pA, const double* qA,
+                                                           const double* pB,
+                                                           const double* qB) noexcept {
+  using detail::clamp01;
+  using detail::dot3;
+  const double dA[3] = {qA[0] - pA[0], qA[1] - pA[1], qA[2] - pA[2]};
+  const double dB[3] = {qB[0] - pB[0], qB[1] - pB[1], qB[2] - pB[2]};
+  const double r[3] = {pA[0] - pB[0], pA[1] - pB[1], pA[2] - pB[2]};
+  const double a = dot3(dA, dA);
+  const double c = dot3(dB, dB);
+  const double d = dot3(dA, r);
+  const double e = dot3(dB, r);
+
+  SegmentClosestPoints out;
+  double s = 0.0;
+  double t = 0.0;
+  if (a <= detail::kMinSquaredLength || c <= detail::kMinSquaredLength) {
+    out.parallel = true;
+    if (a > detail::kMinSquaredLength) {
+      s = clamp01(-d / a);  // B is a point
+    } else if (c > detail::kMinSquaredLength) {
+      t = clamp01(e / c);  // A is a point
+    }
+  } else {
+    const double b = dot3(dA, dB);
+    double n[3];
+    detail::cross3(dA, dB, n);
+    double nn = dot3(n, n);
+    const double ac = a * c;
+    if (nn <= detail::kAccurateCrossSine2 * ac) {
+      detail::cross3_accurate(dA, dB, n);
+      nn = dot3(n, n);
+    }
+    if (nn <= kParallelSine * kParallelSine * ac) {
+      out.parallel = true;
+      // Projection of B's end points onto A's parameter; take the middle of the overlap.
+      const double s0 = -d / a;
+      const double s1 = (b - d) / a;
+      const double lo = s0 < s1 ? s0 : s1;
+      const double hi = s0 < s1 ? s1 : s0;
+      const double olo = lo > 0.0 ? lo : 0.0;
+      const double ohi = hi < 1.0 ? hi : 1.0;
+      s = olo <= ohi ? 0.5 * (olo + ohi) : (hi < 0.0 ? 0.0 : 1.0);
+      t = clamp01((e + b * s) / c);
+      s = clamp01((b * t - d) / a);
+    } else {
+      // Closest point of A's line to B's line, clamped; then B's closest to it, clamped; then
+      // A's closest to that, clamped. This is Ericson's (2005, 5.1.9) case analysis without
+      // branches: the last step reproduces s whenever B's point was not clamped (the optimum
+      // is then already on A's optimality line), and is his re-projection when it was. Exact
+      // for this convex problem; branch-free because the clamping pattern is unpredictable.
+      double w[3];
+      detail::cross3(dB, r, w);
+      const double inv_a = 1.0 / a;
+      const double inv_c = 1.0 / c;
+      s = clamp01(dot3(w, n) / nn);
+      t = clamp01((e + b * s) * inv_c);
+      s = clamp01((b * t - d) * inv_a);
+    }
+  }
+  out.s = s;
+  out.t = t;
+  for (int i = 0; i < 3; ++i) out.v[i] = r[i] + s * dA[i] - t * dB[i];
+  out.distance = std::sqrt(dot3(out.v, out.v));
+  return out;
+}
+
+}  // namespace capstack::geometry

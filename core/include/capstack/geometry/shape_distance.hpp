@@ -1,0 +1,83 @@
+// Signed distance between a capsule (robot link) and the shape of an external object (sphere,
+// box or capsule), backed by FCL 0.7 (fcl::distance with the libccd GJK solver). FCL types stay
+// in the implementation: this header needs neither FCL nor libccd.
+//
+// What is computed how, and why:
+//  * Box: the capsule's centre segment S against the box B, then minus the radius, so the
+//    capsule result is exact whenever the segment result is (capsule = S + ball(r)):
+//      - S and B separated (found by a separating-axis test on the 6 candidate axes: the 3 box
+//        face normals and box edge x segment direction): fcl::distance between the box and a
+//        zero-radius fcl::Capsule (the segment). The witness points are re-measured by us.
+//      - S intersects B: penetration depth by the same separating-axis test, which is exact for
+//        a segment against a box (those 6 axes are all face normals of the Minkowski difference).
+//        FCL is not used here: its unsigned distance only reports "colliding" and its signed
+//        distance paths are unreliable (libccd's EPA/MPR depth is inaccurate, the INDEP solver
+//        asserts). Witness points: if the deepest axis is a face normal, p_WA = (point of S
+//        inside B deepest along -n) - r n and p_WB = that point moved onto the face; if it is an
+//        edge axis, the closest points of S and that box edge (p_WA shifted by -r n). In both
+//        cases p_WB lies on the box and p_WA - p_WB = d n.
+//      - If FCL reports contact although the axis test found a gap (GJK tolerance), the gap
+//        along the best separating axis is used (a lower bound on the true distance).
+//  * Sphere / capsule: kPreferAnalytic uses the exact analytic capsule kernel
+//    (capsule_distance.hpp; a sphere is a zero-length capsule), separated or not. kFcl asks
+//    fcl::distance for separated pairs and falls back to the analytic kernel when FCL reports
+//    contact or penetration (same reasons as above).
+// Every result follows the capsule kernel's conventions: A = the capsule, B = the shape, signed
+// distance, nhat_BA_W from B towards A (unit), p_WA - p_WB = distance * nhat_BA_W up to the
+// accuracy below, s = parameter on the capsule's centre segment, t = parameter on B's centre
+// segment (capsule/sphere B) or 0 (box).
+// Accuracy (geometry_shape_test): analytic paths as the capsule kernel (~1e-15 m); box
+// penetration depth exact (<= 1e-16 m vs a brute-force Minkowski-hull reference); box separated
+// via FCL's GJK with distance_tolerance 1e-9: <= 2.4e-13 m measured against a brute-force
+// reference, 1e-9 m asserted. FCL capsule-capsule / capsule-sphere agree with the analytic
+// kernel to ~1e-13 m on random separated pairs (FCL's own segment routine uses det = ac - b^2 and
+// loses accuracy for nearly parallel capsules, one more reason kPreferAnalytic is the default).
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <memory>
+
+#include "capstack/geometry/capsule_distance.hpp"
+#include "capstack/geometry/shapes.hpp"
+
+namespace capstack::geometry {
+
+enum class ShapeDistanceMethod {
+  kPreferAnalytic,  // analytic kernel wherever one exists (sphere, capsule); FCL for boxes
+  kFcl,             // fcl::distance for every separated pair; analytic/axis test on contact
+};
+
+// Reusable query object: owns the FCL geometries (created once, resized in place per query, so
+// queries do not allocate in this class; FCL's libccd path allocates internally). Not
+// thread-safe: use one per thread. Movable, not copyable.
+class CapsuleShapeDistance {
+ public:
+  CapsuleShapeDistance();
+  ~CapsuleShapeDistance();
+  CapsuleShapeDistance(CapsuleShapeDistance&&) noexcept;
+  CapsuleShapeDistance& operator=(CapsuleShapeDistance&&) noexcept;
+  CapsuleShapeDistance(const CapsuleShapeDistance&) = delete;
+  CapsuleShapeDistance& operator=(const CapsuleShapeDistance&) = delete;
+
+  // Signed distance from capsule A (given in W) to `shape` placed at X_WS.
+  // Preconditions: finite inputs, non-negative dimensions, X_WS a rigid transform.
+  // nhat_hint_W: optional (zero = none), used as in closest_points_capsule_capsule() when the
+  // normal is not defined by the geometry (e.g. centre segments crossing).
+  SignedDistancePair compute(const CapsuleSegment& capsule_W, const Shape& shape,
+                             const Eigen::Isometry3d& X_WS,
+                             ShapeDistanceMethod method = ShapeDistanceMethod::kPreferAnalytic,
+                             const Eigen::Vector3d& nhat_hint_W = Eigen::Vector3d::Zero());
+
+  // Plain fcl::distance of the full capsule against the shape (unsigned, nearest points on).
+  // Returns false when FCL reports contact/penetration (then `out` is unspecified). For tests
+  // and comparisons; out.s/t are recovered by projecting the witness points.
+  bool fcl_distance(const CapsuleSegment& capsule_W, const Shape& shape,
+                    const Eigen::Isometry3d& X_WS, SignedDistancePair& out);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace capstack::geometry
