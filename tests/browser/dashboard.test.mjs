@@ -81,6 +81,34 @@ test('the number of capsules drawn matches /api/model', async () => {
   assert.ok(lines > 0 && lines <= model.pairs.length, `pair lines ${lines}`);
 });
 
+test('hovering a closest-point line shows its pair and distance', async () => {
+  const n = await page.evaluate(() => window.capstack.pairLineCount());
+  let shown = null;
+  for (let k = 0; k < n && !shown; k++) {
+    const p = await page.evaluate((i) => window.capstack.pairLineScreen(i), k);
+    if (!p || !p.visible) continue;
+    await page.mouse.move(p.x, p.y);
+    await sleep(50);
+    const text = await page.evaluate(() => { const t = document.querySelector('.tooltip'); return t.hidden ? null : t.textContent; });
+    if (text) shown = text;
+  }
+  assert.ok(shown, 'a tooltip appeared over some pair line');
+  assert.match(shown, /\|.*d = -?\d+\.\d cm.*d_s/s);
+  await page.mouse.move(5, 400);
+});
+
+test('the panels show the link, the controller and the sensors', async () => {
+  await until(async () => /ms/.test(await page.textContent('#conn-rtt')), 'a round-trip time');
+  assert.match(await page.textContent('#conn-age'), /ms ago/);
+  assert.match(await page.textContent('#conn-frames'), /received · \d+ Hz/);
+  assert.match(await page.textContent('#conn-dropped'), /^\d+$/);
+  assert.match(await page.textContent('#explain'), /priority levels/);
+  const model = await (await fetch(new URL('api/model', server.url))).json();
+  assert.equal(await page.locator('#stack .level').count(), model.stack.length);
+  assert.equal(await page.textContent('#skeleton-status'), 'no stream');
+  assert.equal(await page.textContent('#camera-status'), 'no stream');
+});
+
 test('dragging a target gizmo as operator moves the robot', async () => {
   await page.click('#btn-operator');
   await until(() => page.evaluate(() => window.capstack.role() === 'operator'), 'the operator role');
@@ -136,8 +164,102 @@ test('e-stop (keyboard shortcut) stops the robot; release resumes', async () => 
   assert.equal(await page.isVisible('#view-msg'), true, 'the view says e-stop');
   await page.click('#btn-release');
   await until(async () => !(await state()).estop, 'estop released', 3000);
+  // the big button does the same
+  await page.click('#btn-estop');
+  await until(async () => (await state()).estop, 'estop from the button', 3000);
+  await page.click('#btn-release');
+  await until(async () => !(await state()).estop, 'estop released again', 3000);
   await until(() => page.evaluate(() => getComputedStyle(document.getElementById('view-msg')).display === 'none'), 'the e-stop banner to go');
   await until(async () => maxAbsDiff((await state()).q, s0.q) > 1e-4, 'the robot to move again after release', 4000);
+});
+
+const model = async () => (await fetch(new URL('api/model', server.url))).json();
+const names = (stack) => stack.map((lv) => lv.map((t) => t.name));
+
+test('the stack panel pushes, moves, edits and pops tasks like the SoT', async () => {
+  assert.equal(await page.evaluate(() => window.capstack.role()), 'operator');
+  const m0 = await model();
+  await page.click('#btn-push-toggle');
+  await page.fill('#push-form input[name=name]', 'grab');
+  await page.selectOption('#push-form select[name=type]', 'position');
+  await page.selectOption('#push-form select[name=link]', 'arm_right_tool_link');
+  await page.click('#push-form button[type=submit]');
+  const expected = [...names(m0.stack), ['grab']];
+  await until(async () => JSON.stringify(await page.evaluate(() => window.capstack.stackNames())) === JSON.stringify(expected),
+    'the pushed task in the panel');
+  assert.deepEqual(names((await model()).stack), expected);
+  // ↑: a level of its own above (swaps with the level above); ⇡: joins the level above
+  await page.click('#stack .task[data-task=grab] button[data-act=up]');
+  await until(async () => names((await model()).stack).at(-2)[0] === 'grab', 'grab moved up');
+  await until(async () => (await page.evaluate(() => window.capstack.stackNames())).at(-2)[0] === 'grab', 'the panel to follow');
+  await page.click('#stack .task[data-task=grab] button[data-act=share]');
+  await until(async () => names((await model()).stack).some((lv) => lv.length === 2 && lv.includes('grab')), 'grab shares a level');
+  await until(async () => (await page.evaluate(() => window.capstack.stackNames())).some((lv) => lv.length === 2 && lv.includes('grab')), 'the panel to follow');
+  // gain edit -> update_task
+  const gain = '#stack .task[data-task=left_wrist] input[data-param=gain]';
+  await page.fill(gain, '7');
+  await page.press(gain, 'Enter');
+  await until(async () => (await model()).stack.flat().find((t) => t.name === 'left_wrist').gain === 7, 'the new gain');
+  await page.fill(gain, String(m0.stack.flat().find((t) => t.name === 'left_wrist').gain));
+  await page.press(gain, 'Enter');
+  // remove grab, then pop + push back the last task to leave the stack as it was
+  await page.click('#stack .task[data-task=grab] button[data-act=remove]');
+  await until(async () => JSON.stringify(names((await model()).stack)) === JSON.stringify(names(m0.stack)), 'the original stack');
+  await page.click('#btn-pop');
+  await until(async () => (await model()).stack.length === m0.stack.length - 1, 'pop');
+  await until(async () => (await page.evaluate(() => window.capstack.stackNames())).length === m0.stack.length - 1, 'the panel after pop');
+});
+
+test('the collision matrix toggles a pair and edits its parameters', async () => {
+  const m0 = await model();
+  const pair = m0.pairs.find((p) => p.b !== null && p.enabled);
+  let c = await page.evaluate((i) => window.capstack.matrixCell(i), pair.index);
+  assert.ok(c, 'the pair has a cell');
+  await page.keyboard.down('Shift');
+  await page.mouse.click(c.x, c.y);
+  await page.keyboard.up('Shift');
+  await until(async () => (await model()).pairs.find((p) => p.index === pair.index).enabled === false, 'the pair disabled');
+  c = await page.evaluate((i) => window.capstack.matrixCell(i), pair.index);
+  await page.mouse.click(c.x, c.y);
+  await until(() => page.isVisible('#pair-editor'), 'the pair editor');
+  assert.equal(await page.textContent('#pe-name'), pair.name);
+  await until(async () => !(await page.isChecked('#pe-enabled')), 'the editor to show it disabled');
+  await page.check('#pe-enabled');
+  await page.fill('#pe-ds', '0.05');
+  await page.fill('#pe-di', '0.2');
+  await page.click('#pe-apply');
+  await until(async () => {
+    const p = (await model()).pairs.find((x) => x.index === pair.index);
+    return p.enabled && Math.abs(p.d_s - 0.05) < 1e-12 && Math.abs(p.d_i - 0.2) < 1e-12;
+  }, 'the pair enabled with d_s 0.05, d_i 0.2');
+});
+
+test('external objects are drawn with their shapes', async () => {
+  // A second client (in the page, its own session) places a box and a sphere while it holds the role.
+  await page.click('#btn-operator'); // give back
+  await until(() => page.evaluate(() => window.capstack.role() === 'observer'), 'the role given back');
+  const ok = await page.evaluate(() => new Promise((resolve, reject) => {
+    const ws = new WebSocket(`ws://${location.host}/ws`);
+    let id = 0;
+    const send = (type, f = {}) => ws.send(JSON.stringify({ type, id: ++id, ...f }));
+    ws.onopen = () => {
+      send('take_operator');
+      send('set_object', { name: 'ball', position: [0.5, 0.25, 1.1], shape: { type: 'sphere', radius: 0.08 } });
+      send('set_object', { name: 'crate', position: [0.6, -0.3, 0.9], shape: { type: 'box', size: [0.2, 0.2, 0.2] } });
+      send('release_operator');
+    };
+    const acks = [];
+    ws.onmessage = (e) => {
+      const m = JSON.parse(e.data);
+      if (m.type === 'error') reject(new Error(JSON.stringify(m)));
+      if (m.type === 'ack') { acks.push(m.command); if (acks.length === 4) { ws.close(); resolve(acks); } }
+    };
+    setTimeout(() => reject(new Error('no acks: ' + acks)), 5000);
+  }));
+  assert.equal(ok.length, 4);
+  await until(() => page.evaluate(() => window.capstack.objectCount() === 2), 'two objects drawn');
+  await page.click('#btn-operator'); // take the role back for the tests that follow
+  await until(() => page.evaluate(() => window.capstack.role() === 'operator'), 'the operator role again');
 });
 
 test('frames keep flowing with no console errors; memory stays flat; screenshot saved', async () => {

@@ -47,7 +47,7 @@ class App {
     this.plots = {
       dist: new Plot($('plot-dist'), { title: 'Pair distance', unit: ' cm', scale: 100, digits: 1, min: 0, empty: 'select pairs in the collision matrix' }),
       err: new Plot($('plot-err'), { title: 'Task error', log: true, unit: '' }),
-      time: new Plot($('plot-time'), { title: 'Tick timing', unit: ' µs', scale: 1e6, digits: 0, min: 0 }),
+      time: new Plot($('plot-time'), { title: 'Tick timing', unit: ' µs', scale: 1e6, digits: 0, log: true }),
     };
     this.bindUi();
     this.bindConnection();
@@ -552,6 +552,17 @@ class App {
       targetScreen: (key) => { const h = app.view.targets.get(key); return h ? app.view.screenOf(h.anchor) : null; },
       targetPosition: (key) => { const h = app.view.targets.get(key); return h ? h.anchor.position.toArray() : null; },
       teleopSent: () => app.teleopSent,
+      objectCount: () => app.view.objects.size,
+      /** Page coordinates of the middle of the k-th drawn closest-point line, and its pair index. */
+      pairLineScreen: (k) => {
+        const v = app.view, a = v.pairLines.geometry.attributes.position.array;
+        if (k >= v.pairCount) return null;
+        const mid = { x: (a[k * 6] + a[k * 6 + 3]) / 2, y: (a[k * 6 + 1] + a[k * 6 + 4]) / 2, z: (a[k * 6 + 2] + a[k * 6 + 5]) / 2 };
+        return { ...v.screenOf(mid), pair: v.pairSlot[k] };
+      },
+      /** Page coordinates of a pair's cell in the collision matrix (scrolled into view first). */
+      matrixCell: (i) => { app.matrix.canvas.scrollIntoView({ block: 'center' }); return app.matrix.cellScreen(i); },
+      stackNames: () => [...document.querySelectorAll('#stack .level')].map((l) => [...l.querySelectorAll('.task')].map((t) => t.dataset.task)),
       perf: () => ({ fps: app.fps, frameMs: app.frameMs, workMs: app.workMs, calls: app.view.renderer.info.render.calls,
         geometries: app.view.renderer.info.memory.geometries, textures: app.view.renderer.info.memory.textures,
         programs: app.view.renderer.info.programs?.length ?? 0, heap: performance.memory ? performance.memory.usedJSHeapSize : null }),

@@ -76,6 +76,14 @@ export class MatrixView extends EventTarget {
     this.dpr = dpr;
   }
 
+  /** Page coordinates of a pair's cell centre (test hook). */
+  cellScreen(i) {
+    const rc = this.cellOf?.get(i);
+    if (!rc) return null;
+    const r = this.canvas.getBoundingClientRect();
+    return { x: r.left + this.labelW + (rc[1] + 0.5) * this.cs, y: r.top + this.labelH + (rc[0] + 0.5) * this.cs };
+  }
+
   update(s) {
     if (!this.model) return;
     this.dist.fill(NaN);

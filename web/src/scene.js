@@ -524,7 +524,8 @@ export class SceneView extends EventTarget {
 
   /** Screen position (CSS px, relative to the canvas) of a target handle, for tests and tooltips. */
   screenOf(obj) {
-    const v = this.tmpV.copy(obj.getWorldPosition ? obj.getWorldPosition(this.tmpV2) : obj).project(this.camera);
+    const v = obj.getWorldPosition ? obj.getWorldPosition(this.tmpV) : this.tmpV.set(obj.x, obj.y, obj.z);
+    v.project(this.camera);
     const r = this.canvas.getBoundingClientRect();
     return { x: r.left + (v.x + 1) / 2 * r.width, y: r.top + (1 - v.y) / 2 * r.height, visible: v.z < 1 };
   }
