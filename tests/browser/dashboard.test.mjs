@@ -277,7 +277,9 @@ test('frames keep flowing with no console errors; memory stays flat; screenshot 
   assert.deepEqual(consoleErrors, []);
 });
 
-test('reconnects with back-off after the server restarts', async () => {
+test('reconnects with back-off after the server restarts and restores the subscription', async () => {
+  await page.selectOption('#sel-rate', '10');
+  await until(async () => (await page.evaluate(() => window.capstack.connection().subscription.rate)) === 10, 'the 10 Hz subscription');
   const port = server.port;
   await server.stop();
   await until(() => page.evaluate(() => window.capstack.connection().state !== 'open'), 'the page to notice the disconnect');
@@ -287,6 +289,9 @@ test('reconnects with back-off after the server restarts', async () => {
   const n0 = (await page.evaluate(() => window.capstack.connection())).framesReceived;
   await until(async () => (await page.evaluate(() => window.capstack.connection())).framesReceived > n0 + 10,
     'state frames after the reconnection');
+  await sleep(2500);
+  const rate = (await page.evaluate(() => window.capstack.connection())).rate;
+  assert.ok(rate > 5 && rate < 16, `the 10 Hz subscription is restored (receiving ${rate.toFixed(1)} Hz)`);
   // errors logged by Chromium for the refused WebSocket attempts are expected here
   consoleErrors.length = 0;
 });

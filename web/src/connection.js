@@ -5,6 +5,11 @@
 const BACKOFF_MIN = 0.25; // s
 const BACKOFF_MAX = 8; // s
 
+function median(samples, n) {
+  const a = Array.prototype.slice.call(samples, 0, n).sort((x, y) => x - y);
+  return n % 2 ? a[(n - 1) / 2] : 0.5 * (a[n / 2 - 1] + a[n / 2]);
+}
+
 export class Connection extends EventTarget {
   constructor(url) {
     super();
@@ -21,7 +26,9 @@ export class Connection extends EventTarget {
     this.reconnectTimer = 0;
     this.stopped = false;
     // Statistics.
-    this.rtt = NaN; // s, smoothed round-trip time of acknowledged commands
+    this.rtt = NaN; // s, median round-trip time of the last 32 acknowledged commands
+    this.rttSamples = new Float64Array(32);
+    this.rttIdx = 0;
     this.rttLast = NaN;
     this.lastSeq = -1;
     this.framesReceived = 0;
@@ -138,7 +145,8 @@ export class Connection extends EventTarget {
           clearTimeout(p.timer);
           const rtt = (performance.now() - p.sent) / 1000;
           this.rttLast = rtt;
-          this.rtt = Number.isFinite(this.rtt) ? 0.8 * this.rtt + 0.2 * rtt : rtt;
+          this.rttSamples[this.rttIdx++ % this.rttSamples.length] = rtt;
+          this.rtt = median(this.rttSamples, Math.min(this.rttIdx, this.rttSamples.length));
           if (msg.type === 'ack') p.resolve(msg);
           else p.reject(Object.assign(new Error(msg.message || msg.code), { code: msg.code, command: msg.command }));
         }

@@ -175,23 +175,32 @@ export class Plot {
     }
     ctx.restore();
 
-    // title + legend
+    // title, then the legend as a column in the top-right corner of the plot area
     ctx.textAlign = 'left';
     ctx.textBaseline = 'top';
     ctx.fillStyle = '#c9d4e0';
     ctx.font = '600 11px system-ui, sans-serif';
     ctx.fillText(opts.title || '', L, 4);
-    let x = L + ctx.measureText(opts.title || '').width + 12;
     ctx.font = '10px system-ui, sans-serif';
+    let wMax = 0;
+    const labels = [];
     for (const s of this.series.values()) {
-      const label = `${s.name} ${Number.isFinite(s.last) ? fmt(s.last * opts.scale, opts) : '–'}${opts.unit}`;
-      const w = ctx.measureText(label).width;
-      if (x + w + 14 > W) break;
-      ctx.fillStyle = s.color;
-      ctx.fillRect(x, 8, 8, 3);
-      ctx.fillStyle = '#9fb0c3';
-      ctx.fillText(label, x + 11, 5);
-      x += w + 22;
+      const label = `${s.name}  ${Number.isFinite(s.last) ? fmt(s.last * opts.scale, opts) : '–'}${opts.unit}`;
+      labels.push([s.color, label]);
+      wMax = Math.max(wMax, ctx.measureText(label).width);
+    }
+    const rows = Math.min(labels.length, Math.max(1, Math.floor((ph - 4) / 13)));
+    if (rows > 0 && labels.length) {
+      const bx = L + pw - wMax - 20, by = T + 2;
+      ctx.fillStyle = 'rgba(20,27,36,0.82)';
+      ctx.fillRect(bx - 4, by - 2, wMax + 22, rows * 13 + 3);
+      for (let r = 0; r < rows; r++) {
+        const [color, label] = labels[r];
+        ctx.fillStyle = color;
+        ctx.fillRect(bx, by + r * 13 + 5, 9, 3);
+        ctx.fillStyle = '#b4c2d2';
+        ctx.fillText(label, bx + 13, by + r * 13 + 1);
+      }
     }
     if (this.series.size === 0 && opts.empty) {
       ctx.fillStyle = '#6b7a8c';

@@ -106,8 +106,8 @@ export class SceneView extends EventTarget {
   }
 
   resetCamera() {
-    this.camera.position.set(2.05, -1.45, 1.6);
-    this.orbit.target.set(0.1, 0, 0.95);
+    this.camera.position.set(1.6, -1.15, 1.5);
+    this.orbit.target.set(0.15, 0, 1.0);
     this.orbit.update();
   }
 
