@@ -179,6 +179,8 @@ const names = (stack) => stack.map((lv) => lv.map((t) => t.name));
 test('the stack panel pushes, moves, edits and pops tasks like the SoT', async () => {
   assert.equal(await page.evaluate(() => window.capstack.role()), 'operator');
   const m0 = await model();
+  const geometries0 = (await page.evaluate(() => window.capstack.perf())).geometries;
+  const targets0 = (await page.evaluate(() => window.capstack.targetNames())).length;
   await page.click('#btn-push-toggle');
   await page.fill('#push-form input[name=name]', 'grab');
   await page.selectOption('#push-form select[name=type]', 'position');
@@ -205,6 +207,10 @@ test('the stack panel pushes, moves, edits and pops tasks like the SoT', async (
   // remove grab, then pop + push back the last task to leave the stack as it was
   await page.click('#stack .task[data-task=grab] button[data-act=remove]');
   await until(async () => JSON.stringify(names((await model()).stack)) === JSON.stringify(names(m0.stack)), 'the original stack');
+  // the removed task's gizmo is gone and its geometries are disposed
+  await until(async () => (await page.evaluate(() => window.capstack.targetNames())).length === targets0, 'the gizmo of grab removed');
+  await until(async () => (await page.evaluate(() => window.capstack.perf())).geometries <= geometries0,
+    `geometries back to ${geometries0}`, 3000);
   await page.click('#btn-pop');
   await until(async () => (await model()).stack.length === m0.stack.length - 1, 'pop');
   await until(async () => (await page.evaluate(() => window.capstack.stackNames())).length === m0.stack.length - 1, 'the panel after pop');

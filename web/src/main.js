@@ -90,6 +90,9 @@ class App {
       if (tool) sel.value = tool.name;
     }
     this.pairByIndex = new Map(m.pairs.map((p) => [p.index, p]));
+    // Forget the plotted series of tasks that left the stack.
+    const tasks = new Set(m.stack.flat().map((t) => t.name));
+    for (const name of [...this.plots.err.series.keys()]) if (!tasks.has(name)) this.plots.err.remove(name);
     this.refreshPairEditor();
     this.updateDistanceRefs();
     if (this.state) this.view.applyState(this.state);

@@ -469,6 +469,8 @@ export class SceneView extends EventTarget {
   }
 
   updateTargets(targets) {
+    const seen = this.seenTargets || (this.seenTargets = new Set());
+    seen.clear();
     for (const task in targets) {
       const t = targets[task];
       if (t.points) {
@@ -476,16 +478,34 @@ export class SceneView extends EventTarget {
           const v = t.points[pt];
           if (!v) continue;
           const h = this.ensureTarget(`${task}/${pt}`, task, pt, 'point');
-          if (h) this.placeTarget(h, v, null, null);
+          if (h) { this.placeTarget(h, v, null, null); seen.add(h.key); }
         }
         continue;
       }
       const kind = t.point ? 'gaze' : t.position ? (t.orientation ? 'pose' : 'position') : t.orientation ? 'orientation' : null;
       if (!kind) continue;
-      const h = this.ensureTarget(task, task, null, kind);
+      let h = this.ensureTarget(task, task, null, kind);
+      if (h && h.kind !== kind) { this.removeTarget(task); h = this.ensureTarget(task, task, null, kind); }
       if (!h) continue;
+      seen.add(task);
       this.placeTarget(h, t.point || t.position || t.current, t.orientation || null, t.current || null);
     }
+    if (seen.size !== this.targets.size) {
+      for (const key of [...this.targets.keys()]) if (!seen.has(key)) this.removeTarget(key);
+    }
+  }
+
+  /** A task (or one of its points) went away: its gizmo, marker and line go too. */
+  removeTarget(key) {
+    const h = this.targets.get(key);
+    if (!h) return;
+    if (h.dragging) { this.orbit.enabled = true; this.activeDrag = null; }
+    h.gizmo.detach();
+    h.gizmo.dispose();
+    this.scene.remove(h.helper, h.anchor, h.current, h.link);
+    h.link.geometry.dispose();
+    h.link.material.dispose();
+    this.targets.delete(key);
   }
 
   placeTarget(h, p, quat, current) {
