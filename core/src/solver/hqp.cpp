@@ -108,7 +108,7 @@ struct HqpSolver::Impl {
   bool z_identity = true;
 
   // Iterates and EQP workspace.
-  VectorXd x, xhat, p, qp, q, g, tmp, rhs_w, rhs_b, v, zx;
+  VectorXd x, xhat, p, qp, q, g, tmp, rhs_b, v, zx;
   MatrixXd G, Y, B, Mhat;
   VectorXd tauG, normsG;
   Eigen::Matrix<Index, Eigen::Dynamic, 1> permG;
@@ -173,7 +173,6 @@ struct HqpSolver::Impl {
     tmp.resize(n);
     zx.resize(n);
     v.resize(n);
-    rhs_w.resize(std::max<Index>(total, n));
     rhs_b.resize(max_level_rows + n);
     G.resize(n, std::max<Index>(total, n));
     Y.resize(n, n);
