@@ -53,21 +53,7 @@ test('the page loads without console errors', async () => {
 });
 
 test('the 3-D canvas is not blank', async () => {
-  const stats = await page.evaluate(() => {
-    const src = document.querySelector('#view canvas');
-    const c = document.createElement('canvas');
-    c.width = 200; c.height = 150;
-    const ctx = c.getContext('2d');
-    ctx.drawImage(src, 0, 0, c.width, c.height);
-    const d = ctx.getImageData(0, 0, c.width, c.height).data;
-    const colours = new Set();
-    let nonBg = 0;
-    for (let i = 0; i < d.length; i += 4) {
-      colours.add((d[i] >> 3) << 10 | (d[i + 1] >> 3) << 5 | (d[i + 2] >> 3));
-      if (Math.abs(d[i] - 15) + Math.abs(d[i + 1] - 20) + Math.abs(d[i + 2] - 27) > 30) nonBg++;
-    }
-    return { colours: colours.size, nonBg, total: d.length / 4 };
-  });
+  const stats = await page.evaluate(() => window.capstack.canvasStats());
   assert.ok(stats.colours > 20, `only ${stats.colours} distinct colours drawn`);
   assert.ok(stats.nonBg > stats.total * 0.01, `only ${stats.nonBg} of ${stats.total} pixels differ from the background`);
 });

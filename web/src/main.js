@@ -544,6 +544,7 @@ class App {
       ready: () => !!(app.model && app.state && app.view.capsuleCount() > 0),
       capsuleCount: () => app.view.capsuleCount(),
       pairLineCount: () => app.view.pairCount,
+      canvasStats: () => app.view.canvasStats(),
       modelVersion: () => app.modelVersion,
       connection: () => ({ state: app.conn.state, session: app.conn.session, rtt: app.conn.rtt, framesReceived: app.conn.framesReceived,
         framesDropped: app.conn.framesDropped, age: app.conn.frameAge(), connects: app.conn.connects,

@@ -19,8 +19,10 @@ export class SceneView extends EventTarget {
   constructor(container) {
     super();
     this.container = container;
-    this.renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true, powerPreference: 'high-performance' });
-    this.maxPixelRatio = Math.min(window.devicePixelRatio || 1, 2);
+    // Software rasterisers (SwiftShader, llvmpipe: no GPU, headless) pay dearly for MSAA.
+    this.softwareGl = isSoftwareGl();
+    this.renderer = new THREE.WebGLRenderer({ antialias: !this.softwareGl, powerPreference: 'high-performance' });
+    this.maxPixelRatio = Math.min(window.devicePixelRatio || 1, this.softwareGl ? 1 : 2);
     this.pixelRatio = this.maxPixelRatio;
     this.renderer.setPixelRatio(this.pixelRatio);
     this.renderer.setClearColor(0x0f141b, 1);
@@ -114,8 +116,9 @@ export class SceneView extends EventTarget {
   /** Dynamic resolution: called once a second with the measured frame rate and per-frame work. */
   adaptResolution(fps, workMs) {
     let pr = this.pixelRatio;
-    if (fps < 40 && workMs > 10 && pr > 0.6) pr = Math.max(0.6, pr - 0.2);
-    else if (fps > 57 && workMs < 6 && pr < this.maxPixelRatio) pr = Math.min(this.maxPixelRatio, pr + 0.2);
+    this.slowChecks = fps < 30 ? (this.slowChecks || 0) + 1 : 0;
+    if (this.slowChecks >= 2 && pr > 0.75) { pr = Math.max(0.75, pr - 0.25); this.slowChecks = 0; }
+    else if (fps > 50 && workMs < 6 && pr < this.maxPixelRatio) pr = Math.min(this.maxPixelRatio, pr + 0.25);
     if (pr !== this.pixelRatio) {
       this.pixelRatio = pr;
       this.renderer.setPixelRatio(pr);
@@ -646,8 +649,38 @@ export class SceneView extends EventTarget {
     this.renderer.render(this.scene, this.camera);
   }
 
+  /** Renders a frame and reads it back (same task, so no preserveDrawingBuffer needed): the number
+   *  of distinct colours (5 bits per channel) and of pixels that differ from the background. */
+  canvasStats() {
+    this.render();
+    const gl = this.renderer.getContext();
+    const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+    const px = new Uint8Array(w * h * 4);
+    gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+    const colours = new Set();
+    let nonBg = 0;
+    for (let i = 0; i < px.length; i += 4) {
+      colours.add(((px[i] >> 3) << 10) | ((px[i + 1] >> 3) << 5) | (px[i + 2] >> 3));
+      if (Math.abs(px[i] - 15) + Math.abs(px[i + 1] - 20) + Math.abs(px[i + 2] - 27) > 30) nonBg++;
+    }
+    return { width: w, height: h, colours: colours.size, nonBg, total: w * h };
+  }
+
   capsuleCount() {
     return this.capsuleMeshes ? this.capsuleMeshes.cyl.count : 0;
+  }
+}
+
+function isSoftwareGl() {
+  try {
+    const gl = document.createElement('canvas').getContext('webgl2');
+    if (!gl) return false;
+    const ext = gl.getExtension('WEBGL_debug_renderer_info');
+    const name = String(gl.getParameter(ext ? ext.UNMASKED_RENDERER_WEBGL : gl.RENDERER));
+    gl.getExtension('WEBGL_lose_context')?.loseContext();
+    return /swiftshader|llvmpipe|softpipe|software/i.test(name);
+  } catch {
+    return false;
   }
 }
 
