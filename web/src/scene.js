@@ -457,7 +457,11 @@ export class SceneView extends EventTarget {
     gizmo.attach(anchor);
     const helper = gizmo.getHelper();
     this.scene.add(helper);
-    h = { key, task, point, kind, anchor, marker, current, link, gizmo, helper, dragging: false, releasedAt: 0, enabled: true };
+    const label = document.createElement('div');
+    label.className = 'target-label';
+    label.textContent = key;
+    this.container.appendChild(label);
+    h = { key, task, point, kind, anchor, marker, current, link, gizmo, helper, label, dragging: false, releasedAt: 0, enabled: true };
     gizmo.addEventListener('dragging-changed', (e) => {
       h.dragging = e.value;
       this.orbit.enabled = !e.value;
@@ -508,6 +512,7 @@ export class SceneView extends EventTarget {
     this.scene.remove(h.helper, h.anchor, h.current, h.link);
     h.link.geometry.dispose();
     h.link.material.dispose();
+    h.label.remove();
     this.targets.delete(key);
   }
 
@@ -647,6 +652,14 @@ export class SceneView extends EventTarget {
   render() {
     this.orbit.update();
     this.renderer.render(this.scene, this.camera);
+    // Target names next to their handles (DOM labels, moved with a transform).
+    const w = this.container.clientWidth, hgt = this.container.clientHeight;
+    for (const h of this.targets.values()) {
+      const v = h.anchor.getWorldPosition(this.tmpV).project(this.camera);
+      const show = this.gizmosEnabled !== false && v.z < 1;
+      if (h.label.hidden === show) h.label.hidden = !show;
+      if (show) h.label.style.transform = `translate(${((v.x + 1) / 2 * w + 12).toFixed(1)}px, ${((1 - v.y) / 2 * hgt - 26).toFixed(1)}px)`;
+    }
   }
 
   /** Renders a frame and reads it back (same task, so no preserveDrawingBuffer needed): the number

@@ -4,6 +4,8 @@
 
 import { escapeHtml } from './scene.js';
 
+const INEQUALITY = new Set(['joint_limits', 'collision']);
+
 export class StackPanel {
   constructor(root, app) {
     this.root = root;
@@ -59,8 +61,10 @@ export class StackPanel {
       const h = this.levelHeads[k];
       if (!h) return;
       h.rows.textContent = `${lv.rows} rows · residual ${fmtErr(lv.residual)}`;
-      h.act.textContent = lv.active ? `${lv.active} active` : '';
-      h.act.classList.toggle('on', lv.active > 0);
+      // "active" means inequality rows in the active set: only levels with inequality tasks have them.
+      const ineq = this.stack[k]?.some((t) => INEQUALITY.has(t.type));
+      h.act.textContent = ineq ? (lv.active ? `${lv.active} active` : 'none active') : '';
+      h.act.classList.toggle('on', ineq && lv.active > 0);
       for (const t of lv.tasks) {
         const r = this.rows.get(t.name);
         if (!r) continue;
