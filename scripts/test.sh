@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Sets everything up and runs every test: the unit tests in the release build, then again under
+# Sets everything up and runs every test: the unit tests in the release build, the dashboard's
+# browser tests against the release server, then the unit tests again under
 # AddressSanitizer + UndefinedBehaviorSanitizer. Benchmarks are separate (scripts/bench.sh).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
