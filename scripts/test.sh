@@ -16,3 +16,6 @@ node --test "$root/tests/browser/dashboard.test.mjs"
 
 "$root/scripts/setup.sh" asan
 ctest --preset asan -j "$jobs"
+
+# Bounded fuzz run of the server's command parser (clang, libFuzzer + ASan + UBSan).
+"$root/tests/fuzz/run_fuzz.sh" 60

@@ -31,5 +31,8 @@ if(CAPSTACK_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/server
 endif()
 
 if(CAPSTACK_BUILD_TESTS AND EXISTS ${PROJECT_SOURCE_DIR}/tests/api/test_server.py)
+  enable_testing()  # this directory is added before the top level enables testing
+endif()
+if(CAPSTACK_BUILD_TESTS AND EXISTS ${PROJECT_SOURCE_DIR}/tests/api/test_server.py)
   add_subdirectory(${PROJECT_SOURCE_DIR}/tests/api ${CMAKE_CURRENT_BINARY_DIR}/api-tests)
 endif()

@@ -64,8 +64,10 @@ int main(int argc, char** argv) {
                 options.token.empty() ? "not required" : "required");
     ControlLoop loop(scenario, std::move(controller), std::move(robot), lo, metrics);
 
-    net::io_context ioc(options.io_threads);
+    // The hub outlives the io_context: destroying the context destroys pending handlers, which
+    // may hold the last reference to a session, whose destructor unregisters from the hub.
     Hub hub(loop, metrics, options);
+    net::io_context ioc(options.io_threads);
     const auto address = net::ip::make_address(options.bind);
     auto listener = std::make_shared<Listener>(ioc, net::ip::tcp::endpoint(address, options.port), hub);
     const auto endpoint = listener->endpoint();

@@ -30,6 +30,10 @@ void WebSocketSession::run(http::request<http::string_body> request) {
   // Above this Beast fails the connection (1009); between the soft and the hard limit the client
   // gets an error and stays connected.
   ws_.read_message_max(16 * hub_.options().max_message_bytes);
+  // A small kernel send buffer keeps a slow client's backlog in our latest-value slot (where
+  // stale frames are dropped) instead of megabytes of old frames in the socket.
+  beast::error_code ignored;
+  beast::get_lowest_layer(ws_).socket().set_option(net::socket_base::send_buffer_size(64 * 1024), ignored);
   ws_.async_accept(request, beast::bind_front_handler(&WebSocketSession::onAccept, shared_from_this()));
 }
 

@@ -1,0 +1,15 @@
+# Scripted API tests: each test starts the real capstack-server on a free port and talks to it
+# over HTTP and WebSocket (Debian's python3-websockets).
+enable_testing()
+find_program(CAPSTACK_SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT CAPSTACK_SYSTEM_PYTHON3)
+  find_program(CAPSTACK_SYSTEM_PYTHON3 python3 REQUIRED)
+endif()
+set(CAPSTACK_API_TESTS Http Static Origin Hello Commands Stack Pairs Objects Roles Safety Backpressure BadInput Shutdown)
+foreach(group ${CAPSTACK_API_TESTS})
+  add_test(NAME api.${group}
+    COMMAND ${CAPSTACK_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_server.py ${group}Test
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(api.${group} PROPERTIES TIMEOUT 180
+    ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endforeach()
