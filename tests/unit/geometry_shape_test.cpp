@@ -211,31 +211,35 @@ TEST(ShapeDistance, ResultIsClearedBetweenFclQueries) {
 }
 
 TEST(ShapeDistance, BoxSeparatedMatchesBruteForce) {
-  std::mt19937_64 rng(2024);
-  cg::CapsuleShapeDistance q;
-  std::uniform_real_distribution<double> side(0.05, 0.6);
-  double worst = 0;
-  int count = 0, capsule_penetrating = 0;
-  for (int i = 0; i < 3000; ++i) {
-    const cg::Box box{V3(side(rng), side(rng), side(rng))};
-    const Iso X_WS = random_pose(rng, 0.3);
-    const cg::CapsuleSegment A = random_capsule(rng, 0.8, 0.15);
-    const BoxFrameSegment b = to_box_frame(A, box, X_WS);
-    const LD ref_seg = segment_box_ref(b);
-    if (ref_seg < 1e-6L) continue;  // intersecting segments are tested below
-    ++count;
-    const auto r = q.compute(A, box, X_WS);
-    const double ref = static_cast<double>(ref_seg) - A.radius;
-    worst = std::max(worst, std::abs(r.distance - ref));
-    // FCL's GJK with distance_tolerance 1e-9 (measured max error ~2.4e-13 m).
-    EXPECT_NEAR(r.distance, ref, 1e-9) << i;
-    expect_box_witnesses(A, box, X_WS, r, 1e-9);
-    capsule_penetrating += r.distance < 0;
+  // The analytic piecewise-quadratic path (default) and FCL's GJK (kFcl) on the same cases.
+  for (const auto method : {cg::ShapeDistanceMethod::kPreferAnalytic, cg::ShapeDistanceMethod::kFcl}) {
+    const bool fcl = method == cg::ShapeDistanceMethod::kFcl;
+    const double tol = fcl ? 1e-9 : 1e-12;  // GJK distance_tolerance 1e-9 (measured ~2.4e-13 m)
+    std::mt19937_64 rng(2024);
+    cg::CapsuleShapeDistance q;
+    std::uniform_real_distribution<double> side(0.05, 0.6);
+    double worst = 0;
+    int count = 0, capsule_penetrating = 0;
+    for (int i = 0; i < 3000; ++i) {
+      const cg::Box box{V3(side(rng), side(rng), side(rng))};
+      const Iso X_WS = random_pose(rng, 0.3);
+      const cg::CapsuleSegment A = random_capsule(rng, 0.8, 0.15);
+      const BoxFrameSegment b = to_box_frame(A, box, X_WS);
+      const LD ref_seg = segment_box_ref(b);
+      if (ref_seg < 1e-6L) continue;  // intersecting segments are tested below
+      ++count;
+      const auto r = q.compute(A, box, X_WS, method);
+      const double ref = static_cast<double>(ref_seg) - A.radius;
+      worst = std::max(worst, std::abs(r.distance - ref));
+      EXPECT_NEAR(r.distance, ref, tol) << i << (fcl ? " fcl" : " analytic");
+      expect_box_witnesses(A, box, X_WS, r, 1e-9);
+      capsule_penetrating += r.distance < 0;
+    }
+    EXPECT_GT(count, 1500);
+    EXPECT_GT(capsule_penetrating, 50);  // capsule in the box while its segment is outside
+    std::printf("capsule-box separated segment, %s (%d cases, %d capsule-penetrating): max |err| %.3g m\n",
+                fcl ? "fcl" : "analytic", count, capsule_penetrating, worst);
   }
-  EXPECT_GT(count, 1500);
-  EXPECT_GT(capsule_penetrating, 50);  // capsule in the box while its segment is outside
-  std::printf("capsule-box separated segment (%d cases, %d capsule-penetrating): max |err| %.3g m\n",
-              count, capsule_penetrating, worst);
 }
 
 TEST(ShapeDistance, BoxPenetrationDepthIsExact) {

@@ -58,9 +58,10 @@ class CountAllocations {
 using namespace capstack;
 
 TEST(NoAllocation, CounterSeesAllocations) {
+  static std::vector<int>* volatile sink = nullptr;  // volatile: the allocation cannot be elided
   CountAllocations guard;
-  auto* v = new std::vector<int>(100);
-  delete v;
+  sink = new std::vector<int>(100);
+  delete sink;
   EXPECT_GE(guard.count(), 1) << "the counting allocator must be in effect, or the other tests prove nothing";
 }
 

@@ -125,6 +125,69 @@ void clip_to_box(const Eigen::Vector3d& P, const Eigen::Vector3d& d, const Eigen
   }
 }
 
+// Closest point of segment P + s d (s in [0, 1]) to the box [-half, half], box frame, for a
+// segment outside the box: the squared distance is convex and piecewise quadratic in s, with
+// breakpoints where the segment crosses a slab plane. Minimising each piece exactly and taking the
+// smallest is exact and allocation-free (FCL's GJK allocates on every query).
+struct SegmentBoxClosest {
+  double s = 0.0;
+  Eigen::Vector3d p_box = Eigen::Vector3d::Zero();
+  double distance = 0.0;
+};
+
+SegmentBoxClosest segment_box_closest(const Eigen::Vector3d& P, const Eigen::Vector3d& d, const Eigen::Vector3d& half) {
+  double breaks[8];
+  int n = 0;
+  breaks[n++] = 0.0;
+  breaks[n++] = 1.0;
+  for (int k = 0; k < 3; ++k) {
+    if (d[k] == 0.0) continue;
+    for (const double plane : {-half[k], half[k]}) {
+      const double t = (plane - P[k]) / d[k];
+      if (t > 0.0 && t < 1.0) breaks[n++] = t;
+    }
+  }
+  for (int i = 1; i < n; ++i)  // insertion sort of at most 8 values
+    for (int j = i; j > 0 && breaks[j] < breaks[j - 1]; --j) std::swap(breaks[j], breaks[j - 1]);
+  auto sq = [&](double s) {
+    double f = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double c = P[k] + s * d[k];
+      const double e = c > half[k] ? c - half[k] : (c < -half[k] ? c + half[k] : 0.0);
+      f += e * e;
+    }
+    return f;
+  };
+  SegmentBoxClosest best;
+  double best_f = std::numeric_limits<double>::infinity();
+  for (int i = 0; i + 1 < n; ++i) {
+    const double a = breaks[i], b = breaks[i + 1];
+    const double m = 0.5 * (a + b);
+    // On this piece each axis is below, inside or above its slab: f = A s² + B s + C.
+    double A = 0.0, B = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double c = P[k] + m * d[k];
+      if (c > half[k] || c < -half[k]) {
+        const double off = P[k] - (c > half[k] ? half[k] : -half[k]);
+        A += d[k] * d[k];
+        B += 2.0 * d[k] * off;
+      }
+    }
+    double s = A > 0.0 ? std::clamp(-B / (2.0 * A), a, b) : a;
+    for (const double cand : {s, a, b}) {
+      const double f = sq(cand);
+      if (f < best_f) {
+        best_f = f;
+        best.s = cand;
+      }
+    }
+  }
+  const Eigen::Vector3d c = P + best.s * d;
+  best.p_box = c.cwiseMax(-half).cwiseMin(half);
+  best.distance = std::sqrt(best_f);
+  return best;
+}
+
 }  // namespace
 
 struct CapsuleShapeDistance::Impl {
@@ -176,13 +239,15 @@ struct CapsuleShapeDistance::Impl {
   }
 
   SignedDistancePair box_distance(const CapsuleSegment& A, const Box& box,
-                                  const Eigen::Isometry3d& X_WS, const Eigen::Vector3d& hint_W);
+                                  const Eigen::Isometry3d& X_WS, const Eigen::Vector3d& hint_W,
+                                  bool use_fcl);
 };
 
 SignedDistancePair CapsuleShapeDistance::Impl::box_distance(const CapsuleSegment& A,
                                                             const Box& box,
                                                             const Eigen::Isometry3d& X_WS,
-                                                            const Eigen::Vector3d& hint_W) {
+                                                            const Eigen::Vector3d& hint_W,
+                                                            bool use_fcl) {
   const Eigen::Isometry3d X_SW = X_WS.inverse();
   const Eigen::Vector3d P = X_SW * A.p0;
   const Eigen::Vector3d Q = X_SW * A.p1;
@@ -254,6 +319,23 @@ SignedDistancePair CapsuleShapeDistance::Impl::box_distance(const CapsuleSegment
     return out;
   }
 
+  if (!use_fcl) {
+    const SegmentBoxClosest c = segment_box_closest(P, d, half);
+    if (!(c.distance > kNormalTolerance * scale)) {
+      from_axis(axes.best, false);
+      out.normal_well_defined = true;
+      return out;
+    }
+    const Eigen::Vector3d n_S = (P + c.s * d - c.p_box) / c.distance;
+    out.nhat_BA_W = R_WS * n_S;
+    out.normal_well_defined = true;
+    out.distance = c.distance - A.radius;
+    out.s = c.s;
+    out.p_WA = X_WS * (P + c.s * d) - A.radius * out.nhat_BA_W;
+    out.p_WB = X_WS * c.p_box;
+    return out;
+  }
+
   double length = 0.0;
   const Eigen::Isometry3d X_WA = capsule_pose(A, length);
   segment_a.radius = 0.0;
@@ -318,7 +400,7 @@ SignedDistancePair CapsuleShapeDistance::compute(const CapsuleSegment& capsule_W
                                                  ShapeDistanceMethod method,
                                                  const Eigen::Vector3d& nhat_hint_W) {
   if (const auto* box = std::get_if<Box>(&shape)) {
-    return impl_->box_distance(capsule_W, *box, X_WS, nhat_hint_W);
+    return impl_->box_distance(capsule_W, *box, X_WS, nhat_hint_W, method == ShapeDistanceMethod::kFcl);
   }
   if (method == ShapeDistanceMethod::kFcl) {
     SignedDistancePair out;

@@ -405,8 +405,13 @@ struct HqpSolver::Impl {
     const double lsq_tol = opt.rank_tolerance * std::max(sscale, row_scale);
     bool first = true;
     bool ok = true;
-    int degenerate = 0;  // consecutive zero-length steps
+    int degenerate = 0;  // consecutive iterations without progress
     bool bland = false;
+    // EXPAND (Gill, Murray, Saunders & Wright 1989): in a degenerate run the blocking bounds are
+    // relaxed by a tolerance that grows with every step, so every step has positive length and
+    // the method cannot cycle at a vertex with more active rows than free directions (many
+    // collision rows touching at once). The relaxation stays below the feasibility tolerance.
+    double expand = 0.0;
     while (true) {
       if (r == 0) break;
       if (iters >= opt.max_iterations) {
@@ -418,10 +423,13 @@ struct HqpSolver::Impl {
       // Ratio test along p over inactive hard rows and inside soft rows. A row whose direction
       // is below the rank threshold cannot block: the QR would drop it as dependent again.
       const double pn = p.norm();
-      const double eps = 2.0 * opt.rank_tolerance * row_scale * pn;
+      // A row blocks only if the step moves along it by more than rounding: with a relative
+      // threshold a row that the QR would drop as dependent of the working set (a·p ≈ 0 up to
+      // rounding) cannot be added again and again at alpha = 0.
+      const double eps = std::max(2.0 * opt.rank_tolerance * row_scale, 1e-9) * pn;
       // With the working set fixing every free direction (rho == r) the step only corrects
       // rounding; treating it as a move would add dependent rows at alpha = 0 and cycle.
-      const bool zero_step = pn <= 1e-14 * (1.0 + x.norm()) || (!first && rho == r);
+      const bool zero_step = pn <= 1e-11 * (1.0 + x.norm()) || (!first && rho == r);
       double alpha = 1.0;
       Index block = -1;
       std::int8_t block_side = kInside;
@@ -438,10 +446,13 @@ struct HqpSolver::Impl {
             block_side = sd;
           }
         };
-        if (d > eps && hi[ug] < kInf) {
-          take(std::max(0.0, (hi[ug] - cx[ug]) / d), kUpper);
-        } else if (d < -eps && lo[ug] > -kInf) {
-          take(std::max(0.0, (lo[ug] - cx[ug]) / d), kLower);
+        const double e = eps * std::max(1.0, rnorm[ug]);
+        if (d > e && hi[ug] < kInf) {
+          const double slack = expand * std::max(1.0, std::abs(hi[ug]));
+          take(std::max(0.0, (hi[ug] + slack - cx[ug]) / d), kUpper);
+        } else if (d < -e && lo[ug] > -kInf) {
+          const double slack = expand * std::max(1.0, std::abs(lo[ug]));
+          take(std::max(0.0, (lo[ug] - slack - cx[ug]) / d), kLower);
         }
       };
       for (Index gid : hard) {
@@ -466,8 +477,12 @@ struct HqpSolver::Impl {
       } else {
         x += alpha * p;
       }
-      degenerate = (block >= 0 && alpha <= 0.0) ? degenerate + 1 : 0;
+      // No progress (a zero-length block, or a step that only corrects rounding) keeps the
+      // count; only a real move resets it. After three, Bland's rule breaks the cycle.
+      const bool moved = !zero_step && alpha > 0.0;
+      degenerate = moved ? 0 : degenerate + 1;
       bland = bland || degenerate > 2;
+      if (bland) expand = std::min(expand + 0.01 * opt.feasibility_tolerance, 0.5 * opt.feasibility_tolerance);
       if (block >= 0) {
         const auto ub = static_cast<std::size_t>(block);
         if (first) {
@@ -706,7 +721,15 @@ HqpSolution HqpSolver::makeSolution() const {
 
 Status HqpSolver::solve(const HqpProblem& problem, HqpSolution& sol) noexcept {
   impl_->opt = options_;
-  return impl_->solve(problem, sol);
+  const Status st = impl_->solve(problem, sol);
+  if (st != Status::MaxIterations || !options_.warm_start) return st;
+  // A warm working set that leads the active-set method astray must not cost the tick its
+  // result: retry once from scratch.
+  const int warm_iterations = sol.iterations;
+  impl_->resetWarm();
+  const Status cold = impl_->solve(problem, sol);
+  sol.iterations += warm_iterations;
+  return cold;
 }
 
 void HqpSolver::resetWarmStart() noexcept {

@@ -6,8 +6,11 @@
 //  * Box: the capsule's centre segment S against the box B, then minus the radius, so the
 //    capsule result is exact whenever the segment result is (capsule = S + ball(r)):
 //      - S and B separated (found by a separating-axis test on the 6 candidate axes: the 3 box
-//        face normals and box edge x segment direction): fcl::distance between the box and a
-//        zero-radius fcl::Capsule (the segment). The witness points are re-measured by us.
+//        face normals and box edge x segment direction): kPreferAnalytic minimises the convex,
+//        piecewise-quadratic squared distance along S exactly, piece by piece between the slab
+//        crossings (allocation-free: FCL's GJK allocates on every query, which the control tick
+//        must not); kFcl asks fcl::distance between the box and a zero-radius fcl::Capsule (the
+//        segment) and re-measures the witness points.
 //      - S intersects B: penetration depth by the same separating-axis test, which is exact for
 //        a segment against a box (those 6 axes are all face normals of the Minkowski difference).
 //        FCL is not used here: its unsigned distance only reports "colliding" and its signed
@@ -44,7 +47,7 @@
 namespace capstack::geometry {
 
 enum class ShapeDistanceMethod {
-  kPreferAnalytic,  // analytic kernel wherever one exists (sphere, capsule); FCL for boxes
+  kPreferAnalytic,  // analytic kernels for every shape (the default; allocation-free)
   kFcl,             // fcl::distance for every separated pair; analytic/axis test on contact
 };
 
