@@ -1,0 +1,98 @@
+#pragma once
+// Skeleton retargeting (thesis ch. 8, "Motion Retargeting"): the operator's elbows and wrists,
+// expressed in their torso frame and scaled by the ratio of the robot's limb lengths to theirs,
+// become elbow and wrist targets relative to the robot's shoulders.
+//
+// Human torso frame H: origin between the shoulders, z from the hips' midpoint to it, y towards
+// the left shoulder (orthogonalised), x = y × z. Robot torso frame R: the pose of `torso_link`,
+// origin between the robot's shoulders. For an arm with shoulder S, elbow E, wrist W:
+//   E* = S_R + R_WR · (l_upper,R / l_upper,H) · R_HWᵀ (E − S)
+//   W* = E* + R_WR · (l_fore,R / l_fore,H) · R_HWᵀ (W − E)
+// then the wrist is pulled inside a sphere of reach_fraction · (l_upper,R + l_fore,R) around S_R.
+// Points below min_confidence hold their last target; targets pass a One Euro filter and a jump
+// limit. Operator lengths come from a T-pose calibration or a running median of observed lengths.
+
+#include "capstack/kinematics/kinematics.hpp"
+#include "capstack/model/robot_model.hpp"
+#include "capstack/retargeting/body_pose.hpp"
+#include "capstack/retargeting/one_euro_filter.hpp"
+
+#include <array>
+#include <deque>
+#include <optional>
+#include <string>
+
+namespace capstack::retargeting {
+
+struct RobotArmLinks {
+  std::string shoulder = "arm_left_1_link";  // its origin is the shoulder point
+  std::string elbow = "arm_left_4_link";     // its origin is the elbow point
+  std::string wrist = "arm_left_7_link";     // its origin is the wrist point
+};
+
+struct RetargetConfig {
+  std::string torso_link = "torso_2_link";
+  RobotArmLinks left{"arm_left_1_link", "arm_left_4_link", "arm_left_7_link"};
+  RobotArmLinks right{"arm_right_1_link", "arm_right_4_link", "arm_right_7_link"};
+  std::string head_link = "head_2_link";  // gaze origin
+  double min_confidence = 0.5;
+  OneEuroParams filter{1.5, 0.5, 1.0};
+  double max_jump = 0.15;         // [m] largest target change per frame
+  double reach_fraction = 0.97;   // of the robot's arm length
+  int median_window = 61;         // frames of observed lengths for the running median
+};
+
+enum class Arm { Left = 0, Right = 1 };
+
+struct ArmTargets {
+  std::optional<Eigen::Vector3d> elbow, wrist;  // world frame; empty until first seen
+};
+
+struct RetargetOutput {
+  std::array<ArmTargets, 2> arms;          // indexed by Arm
+  std::optional<Eigen::Vector3d> gaze;     // a point 1 m ahead along the operator's head direction
+  bool torso_valid = false;                // false: torso points below confidence, nothing updated
+};
+
+class Retargeter {
+ public:
+  // Reads the robot's limb lengths at the model's neutral configuration. Throws
+  // std::invalid_argument for an unknown link.
+  Retargeter(const model::RobotModel& model, RetargetConfig config = {});
+
+  // One skeleton frame; `kin` is the robot's current kinematics (for its torso and shoulders).
+  const RetargetOutput& update(const BodyPose& pose, const kinematics::KinematicsData& kin);
+  // Use this pose (arms stretched sideways) for the operator's limb lengths from now on.
+  // Throws std::invalid_argument when the arm points are below confidence.
+  void calibrateTPose(const BodyPose& pose);
+  void reset();  // forget targets, filters and lengths
+
+  const RetargetOutput& output() const { return out_; }
+  // The operator's limb lengths in use [m]: upper arm and forearm per arm (0 until observed).
+  double operatorLength(Arm arm, bool forearm) const;
+  double robotLength(Arm arm, bool forearm) const;
+  const RetargetConfig& config() const { return config_; }
+
+ private:
+  struct ArmState {
+    int shoulder = -1, elbow = -1, wrist = -1;
+    double robot_upper = 0.0, robot_fore = 0.0;
+    double human_upper = 0.0, human_fore = 0.0;  // 0 = not known yet
+    std::deque<double> upper_seen, fore_seen;
+    OneEuroFilter elbow_filter, wrist_filter;
+  };
+  void updateArm(ArmState& arm, ArmTargets& out, const BodyPose& pose, BodyJoint s, BodyJoint e, BodyJoint w,
+                 const Eigen::Matrix3d& R_SH, const Eigen::Matrix3d& R_WR, const kinematics::KinematicsData& kin);
+
+  RetargetConfig config_;
+  int torso_ = -1, head_ = -1;
+  bool calibrated_ = false;
+  std::array<ArmState, 2> arms_;
+  RetargetOutput out_;
+};
+
+// Human torso frame rotation (columns x, y, z) from the shoulders and hips; empty when degenerate.
+std::optional<Eigen::Matrix3d> torsoFrame(const Eigen::Vector3d& left_shoulder, const Eigen::Vector3d& right_shoulder,
+                                          const Eigen::Vector3d& left_hip, const Eigen::Vector3d& right_hip);
+
+}  // namespace capstack::retargeting

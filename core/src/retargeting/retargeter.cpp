@@ -1,0 +1,158 @@
+#include "capstack/retargeting/retargeter.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+#include <vector>
+
+namespace capstack::retargeting {
+namespace {
+
+int link(const model::RobotModel& m, const std::string& name) {
+  const int i = m.linkIndex(name);
+  if (i < 0) throw std::invalid_argument("retargeting: unknown link '" + name + "'");
+  return i;
+}
+
+double median(const std::deque<double>& v) {
+  std::vector<double> s(v.begin(), v.end());
+  std::nth_element(s.begin(), s.begin() + static_cast<std::ptrdiff_t>(s.size() / 2), s.end());
+  return s[s.size() / 2];
+}
+
+Eigen::Vector3d limitJump(const std::optional<Eigen::Vector3d>& last, const Eigen::Vector3d& next, double max_jump) {
+  if (!last) return next;
+  const Eigen::Vector3d d = next - *last;
+  const double n = d.norm();
+  return n > max_jump ? Eigen::Vector3d(*last + d * (max_jump / n)) : next;
+}
+
+}  // namespace
+
+std::optional<Eigen::Matrix3d> torsoFrame(const Eigen::Vector3d& ls, const Eigen::Vector3d& rs, const Eigen::Vector3d& lh,
+                                          const Eigen::Vector3d& rh) {
+  const Eigen::Vector3d z = 0.5 * (ls + rs) - 0.5 * (lh + rh);
+  const Eigen::Vector3d across = ls - rs;
+  if (z.norm() < 1e-3 || across.norm() < 1e-3) return std::nullopt;
+  const Eigen::Vector3d zu = z.normalized();
+  const Eigen::Vector3d y = across - across.dot(zu) * zu;
+  if (y.norm() < 1e-3) return std::nullopt;
+  Eigen::Matrix3d R;
+  R.col(2) = zu;
+  R.col(1) = y.normalized();
+  R.col(0) = R.col(1).cross(R.col(2));
+  return R;
+}
+
+Retargeter::Retargeter(const model::RobotModel& model, RetargetConfig config) : config_(std::move(config)) {
+  torso_ = link(model, config_.torso_link);
+  head_ = link(model, config_.head_link);
+  kinematics::KinematicsData kin(model);
+  kinematics::forwardKinematics(model, kin, model.neutralConfiguration());
+  const RobotArmLinks* links[2] = {&config_.left, &config_.right};
+  for (int a = 0; a < 2; ++a) {
+    ArmState& arm = arms_[static_cast<std::size_t>(a)];
+    arm.shoulder = link(model, links[a]->shoulder);
+    arm.elbow = link(model, links[a]->elbow);
+    arm.wrist = link(model, links[a]->wrist);
+    auto at = [&](int l) { return kin.X_WL[static_cast<std::size_t>(l)].translation(); };
+    arm.robot_upper = (at(arm.elbow) - at(arm.shoulder)).norm();
+    arm.robot_fore = (at(arm.wrist) - at(arm.elbow)).norm();
+    arm.elbow_filter.setParams(config_.filter);
+    arm.wrist_filter.setParams(config_.filter);
+  }
+}
+
+void Retargeter::reset() {
+  for (ArmState& arm : arms_) {
+    arm.human_upper = arm.human_fore = 0.0;
+    arm.upper_seen.clear();
+    arm.fore_seen.clear();
+    arm.elbow_filter.reset();
+    arm.wrist_filter.reset();
+  }
+  calibrated_ = false;
+  out_ = {};
+}
+
+double Retargeter::operatorLength(Arm arm, bool forearm) const {
+  const ArmState& a = arms_[static_cast<std::size_t>(arm)];
+  return forearm ? a.human_fore : a.human_upper;
+}
+
+double Retargeter::robotLength(Arm arm, bool forearm) const {
+  const ArmState& a = arms_[static_cast<std::size_t>(arm)];
+  return forearm ? a.robot_fore : a.robot_upper;
+}
+
+void Retargeter::calibrateTPose(const BodyPose& pose) {
+  const BodyJoint joints[2][3] = {{BodyJoint::LeftShoulder, BodyJoint::LeftElbow, BodyJoint::LeftWrist},
+                                  {BodyJoint::RightShoulder, BodyJoint::RightElbow, BodyJoint::RightWrist}};
+  double lengths[2][2];
+  for (int a = 0; a < 2; ++a) {
+    for (const BodyJoint j : joints[a])
+      if (pose[j].confidence < config_.min_confidence)
+        throw std::invalid_argument(std::string("T-pose calibration: ") + toString(j) + " below the confidence threshold");
+    lengths[a][0] = (pose[joints[a][1]].p - pose[joints[a][0]].p).norm();
+    lengths[a][1] = (pose[joints[a][2]].p - pose[joints[a][1]].p).norm();
+    if (lengths[a][0] < 0.05 || lengths[a][1] < 0.05) throw std::invalid_argument("T-pose calibration: limb shorter than 5 cm");
+  }
+  for (int a = 0; a < 2; ++a) {
+    arms_[static_cast<std::size_t>(a)].human_upper = lengths[a][0];
+    arms_[static_cast<std::size_t>(a)].human_fore = lengths[a][1];
+  }
+  calibrated_ = true;
+}
+
+void Retargeter::updateArm(ArmState& arm, ArmTargets& out, const BodyPose& pose, BodyJoint s, BodyJoint e, BodyJoint w,
+                           const Eigen::Matrix3d& R_SH, const Eigen::Matrix3d& R_WR, const kinematics::KinematicsData& kin) {
+  const Keypoint &S = pose[s], &E = pose[e], &W = pose[w];
+  if (S.confidence < config_.min_confidence || E.confidence < config_.min_confidence) return;  // hold both
+  const bool wrist_ok = W.confidence >= config_.min_confidence;
+  const double upper = (E.p - S.p).norm(), fore = wrist_ok ? (W.p - E.p).norm() : 0.0;
+  if (!calibrated_) {
+    auto observe = [&](std::deque<double>& seen, double len, double& estimate) {
+      if (len < 0.05) return;
+      seen.push_back(len);
+      if (static_cast<int>(seen.size()) > config_.median_window) seen.pop_front();
+      estimate = median(seen);
+    };
+    observe(arm.upper_seen, upper, arm.human_upper);
+    if (wrist_ok) observe(arm.fore_seen, fore, arm.human_fore);
+  }
+  if (arm.human_upper <= 0.0) return;
+  const Eigen::Vector3d S_R = kin.X_WL[static_cast<std::size_t>(arm.shoulder)].translation();
+  const Eigen::Vector3d elbow = S_R + R_WR * (arm.robot_upper / arm.human_upper) * (R_SH.transpose() * (E.p - S.p));
+  const double t = pose.capture_time;
+  const Eigen::Vector3d elbow_f = arm.elbow_filter.filter(elbow, t);
+  out.elbow = limitJump(out.elbow, elbow_f, config_.max_jump);
+  if (!wrist_ok || arm.human_fore <= 0.0) return;
+  Eigen::Vector3d wrist = elbow + R_WR * (arm.robot_fore / arm.human_fore) * (R_SH.transpose() * (W.p - E.p));
+  const double reach = config_.reach_fraction * (arm.robot_upper + arm.robot_fore);
+  if ((wrist - S_R).norm() > reach) wrist = S_R + (wrist - S_R).normalized() * reach;
+  out.wrist = limitJump(out.wrist, arm.wrist_filter.filter(wrist, t), config_.max_jump);
+}
+
+const RetargetOutput& Retargeter::update(const BodyPose& pose, const kinematics::KinematicsData& kin) {
+  const double c = config_.min_confidence;
+  out_.torso_valid = false;
+  for (const BodyJoint j : {BodyJoint::LeftShoulder, BodyJoint::RightShoulder, BodyJoint::LeftHip, BodyJoint::RightHip})
+    if (pose[j].confidence < c) return out_;
+  const auto R_SH = torsoFrame(pose[BodyJoint::LeftShoulder].p, pose[BodyJoint::RightShoulder].p, pose[BodyJoint::LeftHip].p,
+                               pose[BodyJoint::RightHip].p);
+  if (!R_SH) return out_;
+  out_.torso_valid = true;
+  const Eigen::Matrix3d R_WR = kin.X_WL[static_cast<std::size_t>(torso_)].linear();
+  updateArm(arms_[0], out_.arms[0], pose, BodyJoint::LeftShoulder, BodyJoint::LeftElbow, BodyJoint::LeftWrist, *R_SH, R_WR, kin);
+  updateArm(arms_[1], out_.arms[1], pose, BodyJoint::RightShoulder, BodyJoint::RightElbow, BodyJoint::RightWrist, *R_SH, R_WR, kin);
+  const Keypoint &nose = pose[BodyJoint::Nose], &le = pose[BodyJoint::LeftEar], &re = pose[BodyJoint::RightEar];
+  if (nose.confidence >= c && le.confidence >= c && re.confidence >= c) {
+    const Eigen::Vector3d d = nose.p - 0.5 * (le.p + re.p);
+    if (d.norm() > 1e-3) {
+      const Eigen::Vector3d dir = R_WR * (R_SH->transpose() * d.normalized());
+      out_.gaze = kin.X_WL[static_cast<std::size_t>(head_)].translation() + dir;
+    }
+  }
+  return out_;
+}
+
+}  // namespace capstack::retargeting

@@ -1,0 +1,170 @@
+// Skeleton retargeting: formats and axes, the torso frame, scaling, mirror, gating, filter.
+#include "capstack/retargeting/body_pose.hpp"
+#include "capstack/retargeting/retargeter.hpp"
+#include "test_paths.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+using namespace capstack;
+using namespace capstack::retargeting;
+
+namespace {
+
+// A synthetic operator in canonical axes (x forward, y left, z up), shoulders 0.4 m apart,
+// upper arm 0.3 m, forearm 0.25 m, arms hanging unless given.
+struct Operator {
+  Eigen::Vector3d ls{0, 0.2, 1.4}, rs{0, -0.2, 1.4}, lh{0, 0.12, 0.9}, rh{0, -0.12, 0.9};
+  Eigen::Vector3d le = ls + Eigen::Vector3d(0, 0, -0.3), re = rs + Eigen::Vector3d(0, 0, -0.3);
+  Eigen::Vector3d lw = le + Eigen::Vector3d(0, 0, -0.25), rw = re + Eigen::Vector3d(0, 0, -0.25);
+  Eigen::Vector3d nose{0.1, 0, 1.6}, lear{0, 0.07, 1.6}, rear{0, -0.07, 1.6};
+
+  BodyPose pose(double t = 0.0) const {
+    BodyPose p;
+    p.capture_time = t;
+    auto set = [&](BodyJoint j, const Eigen::Vector3d& x) { p[j] = {x, 1.0}; };
+    set(BodyJoint::LeftShoulder, ls); set(BodyJoint::RightShoulder, rs); set(BodyJoint::LeftHip, lh); set(BodyJoint::RightHip, rh);
+    set(BodyJoint::LeftElbow, le); set(BodyJoint::RightElbow, re); set(BodyJoint::LeftWrist, lw); set(BodyJoint::RightWrist, rw);
+    set(BodyJoint::Nose, nose); set(BodyJoint::LeftEar, lear); set(BodyJoint::RightEar, rear);
+    return p;
+  }
+};
+
+struct Robot {
+  model::RobotModel model = model::loadUrdfFile(test::demoUrdf());
+  kinematics::KinematicsData kin{model};
+  Robot() { kinematics::forwardKinematics(model, kin, model.neutralConfiguration()); }
+  Eigen::Vector3d at(const std::string& link) const { return kin.X_WL[static_cast<std::size_t>(model.requireLink(link))].translation(); }
+};
+
+RetargetConfig unfiltered() {
+  RetargetConfig c;
+  c.filter = {1e6, 0.0, 1e6};  // cutoff so high the filter passes samples through
+  c.max_jump = 10.0;
+  return c;
+}
+
+}  // namespace
+
+TEST(BodyPose, FormatsMapToCanonicalJointsAndAxes) {
+  // MediaPipe: y down, operator facing the camera (forward = −z); left shoulder at image right (+x).
+  std::vector<Eigen::Vector3d> mp(33, Eigen::Vector3d::Zero());
+  mp[11] = {0.2, -0.5, 0.0};   // left shoulder: up 0.5, left 0.2
+  mp[15] = {0.2, 0.0, -0.3};   // left wrist: 0.3 in front
+  const BodyPose p = fromKeypoints(SkeletonFormat::MediaPipePose, mp, {}, defaultAxes(SkeletonFormat::MediaPipePose), false, 1.0);
+  EXPECT_TRUE(p[BodyJoint::LeftShoulder].p.isApprox(Eigen::Vector3d(0.0, 0.2, 0.5)));
+  EXPECT_TRUE(p[BodyJoint::LeftWrist].p.isApprox(Eigen::Vector3d(0.3, 0.2, 0.0)));
+  // Mirror swaps sides and the lateral axis.
+  const BodyPose m = fromKeypoints(SkeletonFormat::MediaPipePose, mp, {}, defaultAxes(SkeletonFormat::MediaPipePose), true, 1.0);
+  EXPECT_TRUE(m[BodyJoint::RightShoulder].p.isApprox(Eigen::Vector3d(0.0, -0.2, 0.5)));
+  // Kinect v2: y up, operator facing the sensor; ShoulderLeft = 4.
+  std::vector<Eigen::Vector3d> k(25, Eigen::Vector3d::Zero());
+  k[4] = {-0.2, 0.5, 2.0};
+  const BodyPose kp = fromKeypoints(SkeletonFormat::KinectV2, k, {}, defaultAxes(SkeletonFormat::KinectV2), false, 0.0);
+  EXPECT_TRUE(kp[BodyJoint::LeftShoulder].p.isApprox(Eigen::Vector3d(-2.0, 0.2, 0.5)));
+  EXPECT_EQ(kp[BodyJoint::LeftEar].confidence, 0.0) << "Kinect has no ears";
+  EXPECT_THROW(fromKeypoints(SkeletonFormat::Coco17, mp, {}, {}, false, 0.0), std::invalid_argument);
+  EXPECT_THROW(makeAxisConvention({0, 0, 1}, {0, 0.5, 1}), std::invalid_argument);
+  EXPECT_EQ(skeletonFormatFromName("body25"), SkeletonFormat::Body25);
+  EXPECT_EQ(bodyJointFromName("right_elbow"), BodyJoint::RightElbow);
+}
+
+TEST(Retargeter, TorsoFrameAndScaledTargets) {
+  const Robot r;
+  Retargeter rt(r.model, unfiltered());
+  Operator op;
+  // Left arm straight forward, right arm straight out to the side.
+  op.le = op.ls + Eigen::Vector3d(0.3, 0, 0);
+  op.lw = op.le + Eigen::Vector3d(0.25, 0, 0);
+  op.re = op.rs + Eigen::Vector3d(0, -0.3, 0);
+  op.rw = op.re + Eigen::Vector3d(0, -0.25, 0);
+  rt.calibrateTPose(op.pose());
+  const auto& out = rt.update(op.pose(), r.kin);
+  ASSERT_TRUE(out.torso_valid);
+  const Eigen::Vector3d ls = r.at("arm_left_1_link"), rs = r.at("arm_right_1_link");
+  const double lu = rt.robotLength(Arm::Left, false), lf = rt.robotLength(Arm::Left, true);
+  ASSERT_TRUE(out.arms[0].elbow && out.arms[0].wrist && out.arms[1].elbow && out.arms[1].wrist);
+  EXPECT_TRUE(out.arms[0].elbow->isApprox(ls + Eigen::Vector3d(lu, 0, 0), 1e-9)) << out.arms[0].elbow->transpose();
+  const double reach = 0.97 * (lu + lf);
+  EXPECT_NEAR((*out.arms[0].wrist - ls).norm(), std::min(lu + lf, reach), 1e-9) << "scaled to the robot's forearm, clamped to its reach";
+  EXPECT_GT((*out.arms[0].wrist - ls).normalized().x(), 0.999);
+  EXPECT_GT((*out.arms[1].elbow - rs).normalized().dot(-Eigen::Vector3d::UnitY()), 0.999);
+  EXPECT_NEAR(rt.operatorLength(Arm::Left, false), 0.3, 1e-12);
+  ASSERT_TRUE(out.gaze);
+  EXPECT_GT((*out.gaze - r.at("head_2_link")).normalized().x(), 0.99) << "the operator looks ahead";
+}
+
+TEST(Retargeter, TurningTheOperatorDoesNotTurnTheTargets) {
+  const Robot r;
+  Retargeter rt(r.model, unfiltered());
+  Operator op;
+  op.le = op.ls + Eigen::Vector3d(0.3, 0, 0);
+  op.lw = op.le + Eigen::Vector3d(0.2, 0, 0);
+  const Eigen::Vector3d first = *rt.update(op.pose(), r.kin).arms[0].wrist;
+  // The same posture with the whole operator turned 90° about z and shifted.
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  Operator turned;
+  for (auto [dst, src] : {std::pair{&turned.ls, &op.ls}, {&turned.rs, &op.rs}, {&turned.lh, &op.lh}, {&turned.rh, &op.rh},
+                          {&turned.le, &op.le}, {&turned.re, &op.re}, {&turned.lw, &op.lw}, {&turned.rw, &op.rw}})
+    *dst = R * *src + Eigen::Vector3d(1, 2, 0);
+  rt.reset();
+  const Eigen::Vector3d second = *rt.update(turned.pose(), r.kin).arms[0].wrist;
+  EXPECT_LT((first - second).norm(), 1e-9);
+}
+
+TEST(Retargeter, LowConfidenceHoldsAndJumpsAreLimited) {
+  const Robot r;
+  RetargetConfig cfg = unfiltered();
+  cfg.max_jump = 0.05;
+  Retargeter rt(r.model, cfg);
+  Operator op;
+  const Eigen::Vector3d before = *rt.update(op.pose(0.0), r.kin).arms[1].wrist;
+  BodyPose p = op.pose(0.1);
+  p[BodyJoint::RightWrist].p += Eigen::Vector3d(0.3, 0, 0);
+  p[BodyJoint::RightWrist].confidence = 0.2;
+  EXPECT_TRUE(rt.update(p, r.kin).arms[1].wrist->isApprox(before)) << "a low-confidence wrist holds its target";
+  p[BodyJoint::RightWrist].confidence = 0.9;
+  const Eigen::Vector3d after = *rt.update(p, r.kin).arms[1].wrist;
+  EXPECT_NEAR((after - before).norm(), 0.05, 1e-9) << "a 0.3 m jump is limited to max_jump";
+  BodyPose no_torso = op.pose(0.2);
+  no_torso[BodyJoint::LeftHip].confidence = 0.0;
+  EXPECT_FALSE(rt.update(no_torso, r.kin).torso_valid);
+}
+
+TEST(Retargeter, RunningMedianOfObservedLengths) {
+  const Robot r;
+  Retargeter rt(r.model, unfiltered());
+  Operator op;
+  for (int i = 0; i < 20; ++i) {
+    BodyPose p = op.pose(0.01 * i);
+    if (i % 5 == 0) p[BodyJoint::LeftElbow].p.z() -= 0.2;  // an outlier every fifth frame
+    rt.update(p, r.kin);
+  }
+  EXPECT_NEAR(rt.operatorLength(Arm::Left, false), 0.3, 1e-12) << "the median ignores the outliers";
+}
+
+TEST(OneEuroFilter, SmoothsNoiseAndFollowsFastMotion) {
+  OneEuroFilter slow({1.0, 0.0, 1.0}), adaptive({1.0, 5.0, 1.0});
+  double err_slow = 0.0, err_adaptive = 0.0;
+  std::uint32_t seed = 1;
+  auto noise = [&] { seed = seed * 1664525u + 1013904223u; return (static_cast<double>(seed >> 8) / 16777216.0 - 0.5) * 0.02; };
+  double still_jitter = 0.0;
+  Eigen::Vector3d prev = Eigen::Vector3d::Zero();
+  for (int i = 0; i < 300; ++i) {  // 1 s still with noise, then 2 m/s motion
+    const double t = i / 100.0;
+    const double x = t < 1.0 ? 0.0 : 2.0 * (t - 1.0);
+    const Eigen::Vector3d z(x + noise(), 0, 0);
+    const Eigen::Vector3d a = slow.filter(z, t), b = adaptive.filter(z, t);
+    if (t > 0.5 && t < 1.0) still_jitter = std::max(still_jitter, std::abs(b.x() - prev.x()));
+    prev = b;
+    if (t > 2.5) {
+      err_slow = std::max(err_slow, std::abs(a.x() - x));
+      err_adaptive = std::max(err_adaptive, std::abs(b.x() - x));
+    }
+  }
+  EXPECT_LT(still_jitter, 0.005) << "noise of ±1 cm is smoothed at rest";
+  EXPECT_LT(err_adaptive, 0.5 * err_slow) << "beta raises the cutoff with speed: less lag";
+  EXPECT_EQ(slow.filter(Eigen::Vector3d(9, 9, 9), 1.0), slow.filter(Eigen::Vector3d(9, 9, 9), 1.0)) << "old samples change nothing";
+}
