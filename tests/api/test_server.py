@@ -672,6 +672,8 @@ class BadInputTest(ServerTest):
             c = await self.operator()
             for i in range(1500):
                 await c.send({"type": "heartbeat", "id": i})
+                if i % 50 == 49:
+                    await asyncio.sleep(0.03)  # keep reading replies: a client that does not is closed as too slow
             limited = ok = 0
             for i in range(1500):
                 m = await c.next(lambda m: m.get("type") in ("ack", "error"), timeout=10)
