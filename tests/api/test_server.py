@@ -603,7 +603,9 @@ class BackpressureTest(ServerTest):
 
 
 class BadInputTest(ServerTest):
-    args = ("--max-message-bytes", "4096", "--max-commands-per-second", "200")
+    # The flood below answers 1500 commands in a burst; a deeper reply queue keeps a loaded
+    # machine's scheduling hiccups from closing the flooding client as too slow.
+    args = ("--max-message-bytes", "4096", "--max-commands-per-second", "200", "--max-queued-messages", "4096")
 
     def test_bad_messages(self):
         async def body():

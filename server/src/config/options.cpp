@@ -54,7 +54,11 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
     o.max_message_bytes = static_cast<std::size_t>(v);
   } else if (key == "lease-timeout") o.lease_timeout = positive(what, parseNumber(what, value), 3600);
   else if (key == "max-commands-per-second") o.max_commands_per_second = positive(what, parseNumber(what, value), 1e6);
-  else if (key == "io-threads") o.io_threads = static_cast<int>(positive(what, parseNumber(what, value), 64));
+  else if (key == "max-queued-messages") {
+    const double v = positive(what, parseNumber(what, value), 1e6);
+    if (v < 16) throw std::invalid_argument(what + ": must be at least 16");
+    o.max_queued_messages = static_cast<std::size_t>(v);
+  } else if (key == "io-threads") o.io_threads = static_cast<int>(positive(what, parseNumber(what, value), 64));
   else throw std::invalid_argument("unknown option --" + key + " (see --help)");
 }
 
@@ -98,7 +102,7 @@ std::string usage(const char* argv0) {
   return std::string("usage: ") + argv0 +
          " [--config FILE] [--scenario FILE] [--bind ADDR] [--port N] [--rate HZ] [--stream-rate HZ]\n"
          "       [--token TOKEN] [--allow-origin ORIGIN]... [--web-root DIR] [--max-message-bytes N]\n"
-         "       [--lease-timeout S] [--max-commands-per-second N] [--io-threads N]\n"
+         "       [--lease-timeout S] [--max-commands-per-second N] [--max-queued-messages N] [--io-threads N]\n"
          "Flags also accept --flag=value. See docs/server.md.\n";
 }
 

@@ -20,6 +20,7 @@ struct ServerOptions {
   std::size_t max_message_bytes = 65536;
   double lease_timeout = 0.2;             // [s]
   double max_commands_per_second = 500.0; // per client; bursts of twice that
+  std::size_t max_queued_messages = 256;  // per client: acks, errors and events waiting to be sent
   int io_threads = 2;
 };
 

@@ -161,7 +161,7 @@ void WebSocketSession::shutdown() {
 // Strand only.
 void WebSocketSession::enqueue(SharedText message) {
   if (closing_) return;
-  if (queue_.size() >= kMessageQueueLimit) {
+  if (queue_.size() >= hub_.options().max_queued_messages) {
     // The client does not read: its acks and events may not be dropped, so it goes. A close frame
     // could not get through a full socket either, so close the TCP connection.
     hub_.metrics().clients_closed_slow.fetch_add(1, std::memory_order_relaxed);

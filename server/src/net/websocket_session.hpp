@@ -23,7 +23,6 @@ namespace http = beast::http;
 namespace websocket = beast::websocket;
 using tcp = boost::asio::ip::tcp;
 
-inline constexpr std::size_t kMessageQueueLimit = 256;
 
 class WebSocketSession : public std::enable_shared_from_this<WebSocketSession> {
  public:
