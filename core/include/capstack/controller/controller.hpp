@@ -17,7 +17,13 @@
 namespace capstack::controller {
 
 struct ControllerOptions {
-  solver::HqpOptions solver;
+  // The iteration cap bounds a tick's worst case (a rare degenerate solve ends at the cap with the
+  // defined MaxIterations outcome, retried once cold): 150 keeps it near 1 ms on the demo robot.
+  solver::HqpOptions solver = [] {
+    solver::HqpOptions o;
+    o.max_iterations = 150;
+    return o;
+  }();
   bool clamp_to_limits = true;
 };
 
