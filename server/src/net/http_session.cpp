@@ -72,10 +72,11 @@ void HttpSession::onRead(beast::error_code ec, std::size_t /*bytes*/) {
   if (ec == http::error::end_of_stream) return doClose();
   if (ec) {
     if (ec == http::error::body_limit || ec == http::error::header_limit) {
-      Request dummy;
-      dummy.version(11);
-      dummy.keep_alive(false);
-      return send(textResponse(dummy, http::status::payload_too_large, "text/plain", "request too large\n"));
+      // The oversized request was never read: answer as HTTP/1.1 and close the connection.
+      Request unread;
+      unread.version(11);
+      unread.keep_alive(false);
+      return send(textResponse(unread, http::status::payload_too_large, "text/plain", "request too large\n"));
     }
     return;
   }
