@@ -13,3 +13,12 @@ foreach(group ${CAPSTACK_API_TESTS})
   set_tests_properties(api.${group} PROPERTIES TIMEOUT 180
     ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endforeach()
+
+# State-frame fields for visualisers (link poses, object slots).
+foreach(group Links ObjectSlot)
+  add_test(NAME api.${group}
+    COMMAND ${CAPSTACK_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_state_frames.py ${group}Test
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(api.${group} PROPERTIES TIMEOUT 180
+    ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endforeach()

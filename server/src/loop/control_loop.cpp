@@ -542,6 +542,7 @@ void ControlLoop::sizeSnapshot(Snapshot& s) {
   s.q = c.q();
   s.qdot = c.qdot();
   s.capsules.resize(cm.capsules().size());
+  s.links.resize(c.model().links.size());
   s.pairs.reserve(cm.pairs().size());
   s.objects.resize(cm.objects().size());
   for (auto& o : s.objects) o.name.reserve(64);
@@ -598,6 +599,12 @@ void ControlLoop::fillSnapshot(Snapshot& s, double jitter) {
     v.segment<3>(3) = cm.segmentEnd(ci);
     v[6] = cm.capsules()[i].radius;
   }
+  const auto& X_WL = c.kinematics().X_WL;
+  for (std::size_t i = 0; i < s.links.size() && i < X_WL.size(); ++i) {
+    auto& v = s.links[i];
+    v.head<3>() = X_WL[i].translation();
+    v.tail<4>() = Eigen::Quaterniond(X_WL[i].linear()).coeffs();  // x y z w
+  }
 
   // Which pairs' constraint rows are in the active set.
   const auto& sol = c.solution();
@@ -620,10 +627,12 @@ void ControlLoop::fillSnapshot(Snapshot& s, double jitter) {
   }
 
   s.object_count = 0;
-  for (const auto& o : cm.objects()) {
+  for (std::size_t slot = 0; slot < cm.objects().size(); ++slot) {
+    const auto& o = cm.objects()[slot];
     if (!o.active || s.object_count >= s.objects.size()) continue;
     ObjectSnap& os = s.objects[s.object_count++];
     os.name = o.name;
+    os.slot = static_cast<int>(slot);
     os.shape = static_cast<int>(o.shape.index());
     if (const auto* sp = std::get_if<geometry::Sphere>(&o.shape)) os.dims = {sp->radius, 0, 0};
     else if (const auto* bx = std::get_if<geometry::Box>(&o.shape)) os.dims = bx->size;

@@ -119,7 +119,7 @@ const char* statusName(solver::Status s) {
 
 std::string stateFrame(const Snapshot& s, std::uint64_t seq, const std::vector<std::string>& pair_names) {
   std::string out;
-  out.reserve(4096 + 160 * s.pairs.size() + 64 * s.capsules.size());
+  out.reserve(4096 + 160 * s.pairs.size() + 64 * (s.capsules.size() + s.links.size()));
   Writer w(out);
   w.open('{');
   // Keep the type and the timing fields first: the benchmark reads them without parsing.
@@ -146,6 +146,13 @@ std::string stateFrame(const Snapshot& s, std::uint64_t seq, const std::vector<s
     w.numbers(c);
   }
   w.close(']');
+  w.key("links");
+  w.open('[');
+  for (const auto& l : s.links) {
+    w.item();
+    w.numbers(l);
+  }
+  w.close(']');
   w.key("pairs");
   w.open('[');
   for (const auto& p : s.pairs) {
@@ -166,6 +173,7 @@ std::string stateFrame(const Snapshot& s, std::uint64_t seq, const std::vector<s
     const auto& o = s.objects[i];
     w.open('{');
     w.key("name"); w.string(o.name);
+    w.key("slot"); w.integer(static_cast<std::uint64_t>(o.slot));
     w.key("shape");
     w.open('{');
     if (o.shape == 0) {

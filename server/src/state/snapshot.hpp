@@ -27,6 +27,7 @@ struct ObjectSnap {
   Eigen::Vector3d dims = Eigen::Vector3d::Zero();  // sphere r; box size; capsule r, length
   Eigen::Vector3d position = Eigen::Vector3d::Zero(), velocity = Eigen::Vector3d::Zero();
   Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+  int slot = 0;      // collision-model object slot (as set_object's ack)
   bool stale = false;
 };
 
@@ -62,6 +63,7 @@ struct Snapshot {
   controller::TickTiming timing;
   Eigen::VectorXd q, qdot;
   std::vector<Eigen::Matrix<double, 7, 1>> capsules;
+  std::vector<Eigen::Matrix<double, 7, 1>> links;  // [x y z qx qy qz qw] per model link, world frame
   std::vector<PairSnap> pairs;  // reserved to the pair count
   std::size_t culled = 0;
   std::vector<ObjectSnap> objects;  // sized to the object capacity; the first object_count are live
