@@ -67,6 +67,73 @@ test('the number of capsules drawn matches /api/model', async () => {
   assert.ok(lines > 0 && lines <= model.pairs.length, `pair lines ${lines}`);
 });
 
+test('link frames on demand: one triad per link at the link poses of the state frames', async () => {
+  const model = await (await fetch(new URL('api/model', server.url))).json();
+  assert.equal((await page.evaluate(() => window.capstack.linkFrames())).count, 0, 'hidden by default');
+  await page.check('#opt-frames');
+  const f = await until(async () => {
+    const r = await page.evaluate(() => ({ f: window.capstack.linkFrames(), s: window.capstack.lastState() }));
+    return r.f.count ? r : null;
+  }, 'link frames drawn');
+  assert.equal(f.f.count, model.links.length);
+  assert.equal(f.s.links.length, model.links.length);
+  const root = model.links.findIndex((l) => l.parent === null);
+  assert.ok(maxAbsDiff(f.f.origins[root], [0, 0, 0]) < 1e-9, 'the root link is the world frame');
+  // Each triad sits at its link's origin (the robot moves slowly here: a loose tolerance).
+  for (let k = 0; k < model.links.length; k++) {
+    assert.ok(maxAbsDiff(f.f.origins[k], f.s.links[k].slice(0, 3)) < 0.02, `link ${model.links[k].name}`);
+  }
+  await page.uncheck('#opt-frames');
+  assert.equal((await page.evaluate(() => window.capstack.linkFrames())).count, 0);
+});
+
+/** Runs commands as a second client (its own session, in the page) that takes and gives back the operator role. */
+const asOtherClient = (cmds) => page.evaluate((cmds) => new Promise((resolve, reject) => {
+  const ws = new WebSocket(`ws://${location.host}/ws`);
+  const all = [{ type: 'take_operator' }, ...cmds, { type: 'release_operator' }];
+  const acks = [];
+  ws.onopen = () => all.forEach((c, k) => ws.send(JSON.stringify({ id: k + 1, ...c })));
+  ws.onmessage = (e) => {
+    const m = JSON.parse(e.data);
+    if (m.type === 'error') reject(new Error(JSON.stringify(m)));
+    if (m.type === 'ack') { acks.push(m); if (acks.length === all.length) { ws.close(); resolve(acks); } }
+  };
+  setTimeout(() => reject(new Error(`only ${acks.length} acks`)), 8000);
+}), cmds);
+
+test('closest-point lines and capsules are coloured by distance relative to d_s and d_i', async () => {
+  const model = await (await fetch(new URL('api/model', server.url))).json();
+  // A small ball inside an arm capsule: its object pair is inside d_s (red).
+  const ci = model.capsules.findIndex((c) => /arm_right/.test(c.name));
+  assert.ok(ci >= 0);
+  const c = (await state()).capsules[ci];
+  const centre = [(c[0] + c[3]) / 2, (c[1] + c[4]) / 2, (c[2] + c[5]) / 2];
+  await asOtherClient([{ type: 'set_object', name: 'probe', position: centre, shape: { type: 'sphere', radius: 0.02 } }]);
+  const RED = [0.94, 0.27, 0.27], GREEN = [0.2, 0.78, 0.45];
+  const lines = await until(async () => {
+    const ls = await page.evaluate(() => { const out = []; for (let k = 0; k < window.capstack.pairLineCount(); k++) out.push(window.capstack.pairLine(k)); return out; });
+    return ls.some((l) => l.d !== null && model.pairs[l.pair].b === null && l.d <= model.pairs[l.pair].d_s) ? ls : null;
+  }, 'a red object pair line');
+  const bands = [0, 0, 0];
+  for (const l of lines) {
+    const p = model.pairs.find((x) => x.index === l.pair);
+    const rgb = l.rgba.slice(0, 3);
+    if (l.d <= p.d_s) { bands[0]++; assert.ok(maxAbsDiff(rgb, RED) < 1e-3, `${p.name} d=${l.d} inside d_s is red: ${rgb}`); }
+    else if (l.d >= p.d_i) { bands[2]++; assert.ok(maxAbsDiff(rgb, GREEN) < 1e-3, `${p.name} d=${l.d} beyond d_i is green: ${rgb}`); assert.ok(l.rgba[3] < 0.5, 'and faint'); }
+    else {
+      bands[1]++;
+      assert.ok(maxAbsDiff(rgb, RED) > 0.05 && rgb[0] >= GREEN[0] - 1e-3 && rgb[1] >= 0.67, `${p.name} d=${l.d} between d_s and d_i is amber→green: ${rgb}`);
+    }
+  }
+  assert.ok(bands[0] >= 1 && bands[2] >= 1, `bands red/amber/green: ${bands}`);
+  // The capsule that holds the ball is tinted red; the tint follows the closest pair of each capsule.
+  const tint = await page.evaluate((i) => window.capstack.capsuleColor(i), ci);
+  assert.ok(maxAbsDiff(tint, RED) < 1e-3, `capsule ${model.capsules[ci].name} tinted red: ${tint}`);
+  await asOtherClient([{ type: 'remove_object', name: 'probe' }]);
+  await until(() => page.evaluate(() => window.capstack.objectCount() === 0), 'the probe removed');
+  await until(async () => maxAbsDiff(await page.evaluate((i) => window.capstack.capsuleColor(i), ci), RED) > 0.05, 'the red tint to go');
+});
+
 test('hovering a closest-point line shows its pair and distance', async () => {
   const n = await page.evaluate(() => window.capstack.pairLineCount());
   let shown = null;
@@ -98,6 +165,13 @@ test('the panels show the link, the controller and the sensors', async () => {
 test('dragging a target gizmo as operator moves the robot', async () => {
   await page.click('#btn-operator');
   await until(() => page.evaluate(() => window.capstack.role() === 'operator'), 'the operator role');
+  // Holding the role: the page's heartbeats keep the lease alive, the watchdog does not lapse.
+  await sleep(1500);
+  const held = await state();
+  const session = (await page.evaluate(() => window.capstack.connection())).session;
+  assert.equal(held.operator, session);
+  assert.equal(held.watchdog, false, 'the lease is kept alive while the page holds the role');
+  assert.match(await page.textContent('#role-badge'), /you are the operator/);
   const names = await page.evaluate(() => window.capstack.targetNames());
   assert.ok(names.includes('left_wrist'), `targets: ${names}`);
   const before = await state();
@@ -115,6 +189,11 @@ test('dragging a target gizmo as operator moves the robot', async () => {
   await page.mouse.up();
   const sent = await page.evaluate(() => window.capstack.teleopSent());
   assert.ok(sent >= 3, `set_targets sent while dragging: ${sent}`);
+  // At a steady rate (40 ms nominal): the median gap between sends, generous for a loaded machine.
+  const times = await page.evaluate(() => window.capstack.teleopTimes());
+  const gaps = times.slice(1).map((t, k) => t - times[k]).sort((a, b) => a - b);
+  const median = gaps[Math.floor(gaps.length / 2)];
+  assert.ok(median >= 35 && median <= 100, `median gap between set_targets ${median} ms (${gaps.length} gaps)`);
   const moved = await until(async () => {
     const s = await state();
     const dt = maxAbsDiff(s.targets.left_wrist.position, target0);
@@ -127,6 +206,18 @@ test('dragging a target gizmo as operator moves the robot', async () => {
   const later = await state();
   assert.ok(later.seq > moved.seq, 'state frames keep coming');
   assert.ok(gap(later) <= Math.max(g0, 0.01) + 0.005, `wrist approaches its target (${g0} -> ${gap(later)})`);
+});
+
+test('live plots: pair distances with d_s/d_i lines, task errors, tick and solve time', async () => {
+  const plots = await until(async () => {
+    const p = await page.evaluate(() => window.capstack.plots());
+    return p.dist.series.some((s) => s.size > 20) && p.err.series.some((s) => s.name === 'left_wrist' && s.size > 20) ? p : null;
+  }, 'plotted samples');
+  assert.ok(plots.dist.series.length >= 1 && plots.dist.series.length <= 3, 'the three closest pairs at start');
+  assert.ok(plots.dist.refs.some((r) => /^d_s /.test(r)) && plots.dist.refs.some((r) => /^d_i /.test(r)), `refs ${plots.dist.refs}`);
+  const timing = plots.time.series.map((s) => s.name);
+  for (const n of ['tick', 'solve', 'distances']) assert.ok(timing.includes(n), `timing series ${timing}`);
+  assert.ok(plots.time.series.every((s) => s.size > 20 && s.last > 0 && s.last < 0.05), 'timing samples in seconds');
 });
 
 test('e-stop (keyboard shortcut) stops the robot; release resumes', async () => {

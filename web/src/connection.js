@@ -73,7 +73,11 @@ export class Connection extends EventTarget {
         this.send('subscribe', { ...this.subscription }).catch(() => {});
       }
     };
-    ws.onmessage = (ev) => this.onMessage(ev.data);
+    ws.onmessage = (ev) => {
+      const t0 = performance.now();
+      this.onMessage(ev.data);
+      if (this.onBusy) this.onBusy(performance.now() - t0);
+    };
     ws.onerror = () => {}; // followed by close; the close event carries what we need
     ws.onclose = (ev) => {
       if (this.ws !== ws) return;

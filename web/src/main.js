@@ -8,6 +8,7 @@ import { MatrixView } from './matrix.js';
 import { Plot } from './plot.js';
 import { SERIES } from './colors.js';
 import { SensorsPanel } from './sensors.js';
+import { PerfMeter } from './perf.js';
 
 const $ = (id) => document.getElementById(id);
 const TELEOP_PERIOD = 40; // ms between set_targets while dragging (25 Hz)
@@ -35,9 +36,9 @@ class App {
     this.autoPicked = false;
     this.errorsSeen = 0;
     this.fps = 0;
-    this.frameMs = 0;
-    this.workMs = 0;
+    this.perfMeter = new PerfMeter();
     this.teleopSent = 0;
+    this.teleopTimes = new Float64Array(64); // send times of the last set_targets (ring)
     this.slowTicks = 0;
 
     this.view = new SceneView($('view'));
@@ -54,10 +55,13 @@ class App {
     this.installTestHook();
     this.conn.start();
     this.loadModel();
+    const pm = this.perfMeter;
+    this.conn.onBusy = (ms) => pm.busy(ms); // WebSocket messages (parse + handlers)
+    const plots = Object.values(this.plots);
     requestAnimationFrame((t) => this.frame(t));
-    setInterval(() => this.slowTick(), 250);
-    setInterval(() => this.teleopTick(), TELEOP_PERIOD / 2);
-    setInterval(() => { for (const p of Object.values(this.plots)) p.draw(); this.matrix.draw(); }, 66);
+    setInterval(pm.wrap(() => this.slowTick()), 250);
+    setInterval(pm.wrap(() => this.teleopTick()), TELEOP_PERIOD / 2);
+    setInterval(pm.wrap(() => { for (const p of plots) p.draw(); this.matrix.draw(); }), 66);
   }
 
   // ------------------------------------------------------------------ model
@@ -308,6 +312,7 @@ class App {
     this.lastLeaseRenewal = now;
     this.inFlight++;
     this.teleopSent++;
+    this.teleopTimes[this.teleopSent % this.teleopTimes.length] = now;
     this.conn.send('set_targets', { targets: { [h.task]: spec } })
       .catch((e) => { if (e.code !== 'disconnected') this.toast(`set_targets: ${e.message}`); })
       .finally(() => this.inFlight--);
@@ -442,31 +447,28 @@ class App {
 
   // ------------------------------------------------------------------ loops
   frame(t) {
-    requestAnimationFrame((tt) => this.frame(tt));
+    requestAnimationFrame(this.frameCallback || (this.frameCallback = (tt) => this.frame(tt)));
     const t0 = performance.now();
-    if (this.lastFrameT) {
-      const dt = t - this.lastFrameT;
-      this.frameMs = this.frameMs ? 0.95 * this.frameMs + 0.05 * dt : dt;
-    }
-    this.lastFrameT = t;
-    this.frames = (this.frames || 0) + 1;
+    let applied = 0;
     if (this.stateDirty && this.model) {
       this.stateDirty = false;
       this.view.applyState(this.state);
+      applied = performance.now() - t0;
     }
     this.view.render();
-    const work = performance.now() - t0;
-    this.workMs = this.workMs ? 0.95 * this.workMs + 0.05 * work : work;
+    this.perfMeter.frame(t, performance.now() - t0, applied);
   }
 
   slowTick() {
     const c = this.conn;
     const now = performance.now();
-    if (this.fpsT) this.fps = ((this.frames - this.fpsFrames) * 1000) / (now - this.fpsT);
+    const frames = this.perfMeter.frames;
+    if (this.fpsT) this.fps = ((frames - this.fpsFrames) * 1000) / (now - this.fpsT);
     this.fpsT = now;
-    this.fpsFrames = this.frames || 0;
-    if (++this.slowTicks % 4 === 0) this.view.adaptResolution(this.fps, this.workMs);
-    $('perf').textContent = `${this.fps.toFixed(0)} fps · frame ${this.workMs.toFixed(1)} ms · ${this.view.renderer.info.render.calls} draws` +
+    this.fpsFrames = frames;
+    const workMs = this.perfMeter.recentWork();
+    if (++this.slowTicks % 4 === 0) this.view.adaptResolution(this.fps, workMs);
+    $('perf').textContent = `${this.fps.toFixed(0)} fps · JS ${workMs.toFixed(1)} ms/frame · ${this.view.renderer.info.render.calls} draws` +
       (this.view.pixelRatio < this.view.maxPixelRatio ? ` · resolution ×${this.view.pixelRatio.toFixed(1)}` : '');
     $('conn-session').textContent = c.session != null ? `${c.session} · ${this.role}` : '—';
     $('conn-rtt').textContent = Number.isFinite(c.rtt) ? `${(c.rtt * 1000).toFixed(1)} ms (last ${(c.rttLast * 1000).toFixed(1)})` : '—';
@@ -551,12 +553,40 @@ class App {
         rate: app.conn.receiveRate(), subscription: { ...app.conn.subscription } }),
       role: () => app.role,
       lastState: () => app.state && JSON.parse(JSON.stringify({ seq: app.state.seq, q: app.state.q, estop: app.state.estop, operator: app.state.operator,
-        targets: app.state.targets, capsules: app.state.capsules })),
+        watchdog: app.state.watchdog, targets: app.state.targets, capsules: app.state.capsules, links: app.state.links,
+        pairs: app.state.pairs, objects: app.state.objects })),
       targetNames: () => [...app.view.targets.keys()],
       /** Screen position (CSS px, page coordinates) of a target handle's centre. */
       targetScreen: (key) => { const h = app.view.targets.get(key); return h ? app.view.screenOf(h.anchor) : null; },
       targetPosition: (key) => { const h = app.view.targets.get(key); return h ? h.anchor.position.toArray() : null; },
       teleopSent: () => app.teleopSent,
+      /** Send times [ms, performance.now()] of the last (up to 64) set_targets, oldest first. */
+      teleopTimes: () => {
+        const r = app.teleopTimes, n = Math.min(app.teleopSent, r.length), out = [];
+        for (let k = app.teleopSent - n + 1; k <= app.teleopSent; k++) out.push(r[k % r.length]);
+        return out;
+      },
+      /** Link triads drawn (0 while hidden) and each one's origin. */
+      linkFrames: () => {
+        const v = app.view, f = v.frames;
+        if (!f || !f.visible) return { count: 0, origins: [] };
+        const a = f.geometry.attributes.position.array, origins = [];
+        for (let i = 0; i < v.frameCount; i++) origins.push([a[i * 18], a[i * 18 + 1], a[i * 18 + 2]]);
+        return { count: v.frameCount, origins };
+      },
+      /** The k-th drawn closest-point line: its pair, distance (of the frame drawn), end points, RGBA colour. */
+      pairLine: (k) => {
+        const v = app.view;
+        if (k >= v.pairCount) return null;
+        const g = v.pairLines.geometry.attributes, p = g.position.array, c = g.color.array;
+        const i = v.pairSlot[k], sp = v.lastState?.pairs?.find((x) => x.i === i);
+        return { pair: i, d: sp ? sp.d : null, a: [...p.slice(k * 6, k * 6 + 3)], b: [...p.slice(k * 6 + 3, k * 6 + 6)], rgba: [...c.slice(k * 8, k * 8 + 4)] };
+      },
+      /** RGB tint of capsule i (instance colour of its cylinder). */
+      capsuleColor: (i) => { const c = app.view.capsuleMeshes.cyl.instanceColor.array; return [c[3 * i], c[3 * i + 1], c[3 * i + 2]]; },
+      /** Series and reference lines of the live plots. */
+      plots: () => Object.fromEntries(Object.entries(app.plots).map(([k, p]) => [k, {
+        series: [...p.series.values()].map((s) => ({ name: s.name, size: s.size, last: s.last })), refs: p.refs.map((r) => r.label) }])),
       objectCount: () => app.view.objects.size,
       /** Page coordinates of the middle of the k-th drawn closest-point line, and its pair index. */
       pairLineScreen: (k) => {
@@ -568,7 +598,9 @@ class App {
       /** Page coordinates of a pair's cell in the collision matrix (scrolled into view first). */
       matrixCell: (i) => { app.matrix.canvas.scrollIntoView({ block: 'center' }); return app.matrix.cellScreen(i); },
       stackNames: () => [...document.querySelectorAll('#stack .level')].map((l) => [...l.querySelectorAll('.task')].map((t) => t.dataset.task)),
-      perf: () => ({ fps: app.fps, frameMs: app.frameMs, workMs: app.workMs, calls: app.view.renderer.info.render.calls,
+      /** The page's own cost (web/src/perf.js): per-frame JS work, frame intervals, all app JS. */
+      perf: () => ({ fps: app.fps, ...app.perfMeter.stats(), calls: app.view.renderer.info.render.calls,
+        pixelRatio: app.view.pixelRatio, software: app.view.softwareGl,
         geometries: app.view.renderer.info.memory.geometries, textures: app.view.renderer.info.memory.textures,
         programs: app.view.renderer.info.programs?.length ?? 0, heap: performance.memory ? performance.memory.usedJSHeapSize : null }),
     });
@@ -580,7 +612,7 @@ function quat(q) { return [round(q.x), round(q.y), round(q.z), round(q.w)]; }
 function pairRef(p, state) {
   if (p.b != null) return { a: p.a, b: p.b };
   // object pair: (capsule, object name); the slot's current object comes from the state frame
-  const name = state?.objects?.[p.object_slot]?.name ?? p.name.split('|')[1];
+  const name = state?.objects?.find((o) => o.slot === p.object_slot)?.name ?? p.name.split('|')[1];
   return { a: p.a, b: name };
 }
 

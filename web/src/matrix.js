@@ -91,7 +91,10 @@ export class MatrixView extends EventTarget {
     for (const p of s.pairs || []) {
       if (p.i < this.dist.length) { this.dist[p.i] = p.d; this.active[p.i] = p.active ? 1 : 0; }
     }
-    this.objectNames = (s.objects || []).map((o) => o.name);
+    // Object names by slot (the column of an object pair is its slot).
+    const names = this.objectNames || (this.objectNames = []);
+    names.length = 0;
+    for (const o of s.objects || []) if (o.slot != null) names[o.slot] = o.name;
     this.dirty = true;
   }
 

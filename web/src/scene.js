@@ -137,7 +137,7 @@ export class SceneView extends EventTarget {
 
   // ---------------------------------------------------------------- model (sizes every pool once)
   setModel(model) {
-    const sameShape = this.model && this.model.capsules.length === model.capsules.length &&
+    const samePools = this.model && this.model.capsules.length === model.capsules.length &&
       this.model.pairs.length === model.pairs.length;
     this.model = model;
     this.pairIndex = new Map(model.pairs.map((p) => [p.index, p]));
@@ -149,7 +149,7 @@ export class SceneView extends EventTarget {
       this.pairA[p.index] = this.capsuleIndex.get(p.a) ?? -1;
       this.pairB[p.index] = p.b == null ? -1 : (this.capsuleIndex.get(p.b) ?? -1);
     }
-    if (sameShape) return; // only parameters changed: the pools stay
+    if (samePools) return; // only parameters changed: the pools stay
     this.disposeModelObjects();
     const n = model.capsules.length;
     this.capsuleMin = new Float32Array(n);
@@ -204,9 +204,8 @@ export class SceneView extends EventTarget {
     this.scene.add(pts);
     this.witness = pts;
 
-    // Frames: one small axes triad per link pose (state "links", when the server sends them) or
-    // per capsule (origin at the capsule's first end point, z along its segment) otherwise.
-    const frameCount = Math.max(n, model.links ? model.links.length : 0);
+    // Link frames: one small axes triad per link (state frames' "links" poses), drawn on demand.
+    const frameCount = model.links.length;
     const fg = new THREE.BufferGeometry();
     fg.setAttribute('position', new THREE.BufferAttribute(new Float32Array(frameCount * 18), 3).setUsage(THREE.DynamicDrawUsage));
     const fc = new Float32Array(frameCount * 18);
@@ -335,43 +334,29 @@ export class SceneView extends EventTarget {
     this.axisLines.geometry.setDrawRange(0, 2 * n);
     this.axisLines.geometry.attributes.position.needsUpdate = true;
 
-    if (this.frames.visible) this.updateFrames(s, n);
+    if (this.frames.visible) this.updateFrames(s);
     this.updateObjects(s.objects || []);
     this.updateTargets(s.targets || {});
     this.updateSkeleton(s.skeleton || null);
   }
 
-  updateFrames(s, n) {
+  /** One RGB triad (x, y, z axes, 8 cm) per link pose of the state frame. */
+  updateFrames(s) {
     const arr = this.frames.geometry.attributes.position.array;
-    const L = 0.08;
-    let count = 0;
-    const poses = Array.isArray(s.links) ? s.links : null;
-    const emit = (px, py, pz, qq) => {
-      const o = count * 18;
-      for (let axisIdx = 0; axisIdx < 3; axisIdx++) {
-        this.tmpV.set(axisIdx === 0 ? L : 0, axisIdx === 1 ? L : 0, axisIdx === 2 ? L : 0).applyQuaternion(qq);
-        arr[o + axisIdx * 6] = px; arr[o + axisIdx * 6 + 1] = py; arr[o + axisIdx * 6 + 2] = pz;
-        arr[o + axisIdx * 6 + 3] = px + this.tmpV.x; arr[o + axisIdx * 6 + 4] = py + this.tmpV.y; arr[o + axisIdx * 6 + 5] = pz + this.tmpV.z;
-      }
-      count++;
-    };
-    const capacity = arr.length / 18;
-    if (poses) {
-      for (let i = 0; i < poses.length && count < capacity; i++) {
-        const p = poses[i];
-        this.tmpQ.set(p[3], p[4], p[5], p[6]);
-        emit(p[0], p[1], p[2], this.tmpQ);
-      }
-    } else {
-      const caps = s.capsules;
-      for (let i = 0; i < n; i++) {
-        const c = caps[i];
-        this.tmpV2.set(c[3] - c[0], c[4] - c[1], c[5] - c[2]);
-        if (this.tmpV2.lengthSq() < 1e-12) this.tmpV2.set(0, 0, 1);
-        this.tmpQ.setFromUnitVectors(this.tmpS.set(0, 0, 1), this.tmpV2.normalize());
-        emit(c[0], c[1], c[2], this.tmpQ);
+    const poses = s.links || [];
+    const count = Math.min(poses.length, arr.length / 18);
+    const L = 0.08, v = this.tmpV, q = this.tmpQ;
+    for (let i = 0; i < count; i++) {
+      const p = poses[i], o = i * 18;
+      q.set(p[3], p[4], p[5], p[6]);
+      for (let ax = 0; ax < 3; ax++) {
+        v.set(ax === 0 ? L : 0, ax === 1 ? L : 0, ax === 2 ? L : 0).applyQuaternion(q);
+        const k = o + ax * 6;
+        arr[k] = p[0]; arr[k + 1] = p[1]; arr[k + 2] = p[2];
+        arr[k + 3] = p[0] + v.x; arr[k + 4] = p[1] + v.y; arr[k + 5] = p[2] + v.z;
       }
     }
+    this.frameCount = count;
     this.frames.geometry.setDrawRange(0, count * 6);
     markRange(this.frames.geometry.attributes.position, count * 18);
   }
@@ -379,7 +364,7 @@ export class SceneView extends EventTarget {
   setShowFrames(on) {
     this.showFrames = on;
     if (this.frames) this.frames.visible = on;
-    if (on && this.lastState) this.updateFrames(this.lastState, Math.min(this.lastState.capsules.length, this.model.capsules.length));
+    if (on && this.lastState && this.frames) this.updateFrames(this.lastState);
   }
 
   // ---------------------------------------------------------------- external objects
@@ -389,9 +374,8 @@ export class SceneView extends EventTarget {
     for (const o of list) {
       seen.add(o.name);
       const sh = o.shape || { type: 'sphere', radius: 0.05 };
-      const key = `${sh.type}:${sh.radius ?? ''}:${sh.length ?? ''}:${sh.size ?? ''}`;
       let e = this.objects.get(o.name);
-      if (!e || e.shapeKey !== key) {
+      if (!e || !sameShape(e.shape, sh)) {
         if (e) this.removeObject(o.name);
         let geom = this.unitSphere, own = false;
         const mesh = new THREE.Mesh(geom, this.objectMat);
@@ -405,7 +389,7 @@ export class SceneView extends EventTarget {
         }
         mesh.renderOrder = 1;
         this.scene.add(mesh);
-        e = { mesh, shapeKey: key, ownGeom: own };
+        e = { mesh, shape: { type: sh.type, radius: sh.radius, length: sh.length, size: sh.size && [...sh.size] }, ownGeom: own };
         this.objects.set(o.name, e);
       }
       e.mesh.position.set(o.position[0], o.position[1], o.position[2]);
@@ -445,6 +429,7 @@ export class SceneView extends EventTarget {
     this.scene.add(current);
     const lg = new THREE.BufferGeometry();
     lg.setAttribute('position', new THREE.BufferAttribute(new Float32Array(6), 3).setUsage(THREE.DynamicDrawUsage));
+    lg.setAttribute('lineDistance', new THREE.BufferAttribute(new Float32Array(2), 1).setUsage(THREE.DynamicDrawUsage));
     const link = new THREE.Line(lg, new THREE.LineDashedMaterial({ color: 0xffd166, dashSize: 0.02, gapSize: 0.015, depthTest: false, transparent: true, opacity: 0.8 }));
     link.frustumCulled = false;
     link.visible = false;
@@ -530,7 +515,10 @@ export class SceneView extends EventTarget {
       arr[0] = current[0]; arr[1] = current[1]; arr[2] = current[2];
       arr[3] = h.anchor.position.x; arr[4] = h.anchor.position.y; arr[5] = h.anchor.position.z;
       h.link.geometry.attributes.position.needsUpdate = true;
-      h.link.computeLineDistances();
+      // (Line.computeLineDistances would set a new attribute, i.e. a new GPU buffer, every frame.)
+      const dist = h.link.geometry.attributes.lineDistance;
+      dist.array[1] = Math.hypot(arr[3] - arr[0], arr[4] - arr[1], arr[5] - arr[2]);
+      dist.needsUpdate = true;
       h.link.visible = true;
     }
   }
@@ -695,6 +683,11 @@ function isSoftwareGl() {
   } catch {
     return false;
   }
+}
+
+function sameShape(a, b) {
+  return a.type === b.type && a.radius === b.radius && a.length === b.length &&
+    (!a.size || !b.size ? a.size === b.size : a.size[0] === b.size[0] && a.size[1] === b.size[1] && a.size[2] === b.size[2]);
 }
 
 function markRange(attr, count) {
