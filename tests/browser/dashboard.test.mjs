@@ -366,9 +366,18 @@ test('reconnects with back-off after the server restarts and restores the subscr
   const port = server.port;
   await server.stop();
   await until(() => page.evaluate(() => window.capstack.connection().state !== 'open'), 'the page to notice the disconnect');
+  await sleep(2500); // a few refused attempts
+  assert.match(await page.textContent('#conn-pill'), /reconnecting|connecting/, 'the panel says so');
   server = await startServer({ port });
   await until(() => page.evaluate(() => window.capstack.connection().state === 'open' && window.capstack.connection().connects >= 2),
     'the page to reconnect', 15000);
+  // Exponential back-off: 0.25 s first, then doubling (±20 % jitter).
+  const delays = (await page.evaluate(() => window.capstack.connection())).lastBackoff;
+  assert.ok(delays.length >= 3, `reconnection attempts ${delays}`);
+  assert.ok(delays[0] >= 0.2 && delays[0] <= 0.3, `first delay ${delays[0]} s`);
+  for (let k = 1; k < delays.length; k++) {
+    assert.ok(delays[k] >= 1.3 * delays[k - 1] || delays[k] >= 8 * 0.8, `delays grow: ${delays.map((d) => d.toFixed(2))}`);
+  }
   const n0 = (await page.evaluate(() => window.capstack.connection())).framesReceived;
   await until(async () => (await page.evaluate(() => window.capstack.connection())).framesReceived > n0 + 10,
     'state frames after the reconnection');

@@ -24,6 +24,7 @@ export class Connection extends EventTarget {
     this.attempt = 0;
     this.reconnectAt = 0;
     this.reconnectTimer = 0;
+    this.backoff = []; // the delays [s] of the reconnection attempts since the last open
     this.stopped = false;
     // Statistics.
     this.rtt = NaN; // s, median round-trip time of the last 32 acknowledged commands
@@ -39,6 +40,7 @@ export class Connection extends EventTarget {
     this.lastClose = null;
     this.frameTimes = new Float64Array(64); // arrival times for the received-rate estimate
     this.frameTimesIdx = 0;
+    this.framesSinceOpen = 0; // the rate is that of the current connection
   }
 
   start() {
@@ -65,8 +67,11 @@ export class Connection extends EventTarget {
     this.ws = ws;
     ws.onopen = () => {
       this.attempt = 0;
+      this.lastBackoff = this.backoff;
+      this.backoff = [];
       this.connects++;
       this.lastSeq = -1;
+      this.framesSinceOpen = 0;
       this.setState('open');
       // A new session is subscribed to state + events at the stream rate; restore what we had.
       if (this.subscription.rate > 0 || !this.subscription.state || !this.subscription.events) {
@@ -94,6 +99,7 @@ export class Connection extends EventTarget {
   scheduleReconnect() {
     const delay = Math.min(BACKOFF_MAX, BACKOFF_MIN * 2 ** this.attempt) * (0.8 + 0.4 * Math.random());
     this.attempt++;
+    if (this.backoff.length < 16) this.backoff.push(delay);
     this.reconnectAt = performance.now() + delay * 1000;
     this.setState('waiting');
     this.reconnectTimer = setTimeout(() => this.open(), delay * 1000);
@@ -133,6 +139,7 @@ export class Connection extends EventTarget {
         this.lastFrameAt = now;
         this.lastFrameStamp = msg.stamp;
         this.frameTimes[this.frameTimesIdx++ % this.frameTimes.length] = now;
+        this.framesSinceOpen++;
         this.dispatchEvent(new CustomEvent('state', { detail: msg }));
         break;
       }
@@ -186,7 +193,7 @@ export class Connection extends EventTarget {
 
   /** Frames per second received over the last 64 frames. */
   receiveRate() {
-    const n = Math.min(this.framesReceived, this.frameTimes.length);
+    const n = Math.min(this.framesSinceOpen, this.frameTimes.length);
     if (n < 2) return 0;
     const last = this.frameTimes[(this.frameTimesIdx - 1) % this.frameTimes.length];
     const first = this.frameTimes[(this.frameTimesIdx - n) % this.frameTimes.length];
