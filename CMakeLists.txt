@@ -34,6 +34,7 @@ find_package(Threads REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 
 add_subdirectory(core)
+add_subdirectory(perception)
 add_subdirectory(apps)
 add_subdirectory(server)
 

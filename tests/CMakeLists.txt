@@ -13,5 +13,8 @@ foreach(src ${CAPSTACK_UNIT_TESTS})
   target_compile_definitions(${name} PRIVATE
     CAPSTACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     CAPSTACK_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  if(name MATCHES "^markers_")
+    target_link_libraries(${name} PRIVATE capstack_perception)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endforeach()
