@@ -20,10 +20,12 @@ class RatioReporter : public benchmark::ConsoleReporter {
     for (const Run& r : runs) {
       const std::string name = r.run_name.function_name;
       // Keep the median aggregate when there are repetitions, else the single run.
-      if (r.run_type == Run::RT_Aggregate && r.aggregate_name == "median") median_[name] = r.GetAdjustedCPUTime();
-      else if (r.run_type == Run::RT_Iteration && median_.count(name) == 0) single_[name] = r.GetAdjustedCPUTime();
+      const double seconds = r.GetAdjustedCPUTime() / benchmark::GetTimeUnitMultiplier(r.time_unit);
+      if (r.run_type == Run::RT_Aggregate && r.aggregate_name == "median") median_[name] = seconds;
+      else if (r.run_type == Run::RT_Iteration && median_.count(name) == 0) single_[name] = seconds;
     }
   }
+  // Median CPU time per iteration [s], or -1 when the benchmark did not run.
   double time(const std::string& name) const {
     if (auto it = median_.find(name); it != median_.end()) return it->second;
     if (auto it = single_.find(name); it != single_.end()) return it->second;
@@ -59,7 +61,7 @@ inline int runWithRatios(int argc, char** argv, const std::vector<std::pair<std:
   }
   for (const auto& f : fixed) {
     const double a = reporter.time(f.ours);
-    if (a > 0) std::printf("ratio %s / %s = %.1f\n", f.label.c_str(), f.ours.c_str(), f.seconds * 1e9 / a);
+    if (a > 0) std::printf("ratio %s / %s = %.2f\n", f.label.c_str(), f.ours.c_str(), f.seconds / a);
   }
   benchmark::Shutdown();
   return 0;

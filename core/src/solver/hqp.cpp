@@ -90,6 +90,12 @@ struct HqpSolver::Impl {
   std::vector<RowState> state;
   std::vector<std::int8_t> side;   // soft rows: kInside/kUpper/kLower; hard rows: working-set side
   std::vector<char> in_w;          // hard row is in the working set
+  // The value a working-set row is held at. A row that blocked is held where it blocked (within
+  // rounding or the EXPAND relaxation of its bound, or slightly beyond it after drifting along
+  // directions too small to block): pulling it onto the exact bound would move x off the
+  // working-set manifold, break the monotone decrease and cycle at degenerate vertices. Only a
+  // warm-started row is held at its bound, so the first step jumps there.
+  std::vector<double> hold;
 
   std::vector<Index> hard;         // global ids of hard rows
   std::vector<Index> soft;         // global ids of the current level's rows
@@ -142,6 +148,7 @@ struct HqpSolver::Impl {
     state.assign(T, RowState::Pending);
     side.assign(T, kInside);
     in_w.assign(T, 0);
+    hold.assign(T, 0.0);
     hard.clear();
     hard.reserve(T);
     soft.clear();
@@ -294,7 +301,7 @@ struct HqpSolver::Impl {
     // are rotated by Qᵀ instead of forming the nullspace basis.
     for (Index j = 0; j < rho; ++j) {
       const Index gid = w[static_cast<std::size_t>(j)];
-      qp[j] = bound(gid, side[static_cast<std::size_t>(gid)]) - cx[static_cast<std::size_t>(gid)];
+      qp[j] = hold[static_cast<std::size_t>(gid)] - cx[static_cast<std::size_t>(gid)];
     }
     auto Gb = G.topLeftCorner(r, std::max<Index>(mw, 0));
     if (rho > 0) dense::solveUpperTransposed(Gb, rho, qp.head(rho));
@@ -400,6 +407,7 @@ struct HqpSolver::Impl {
         w.push_back(gid);
         side[ug] = sd;
         in_w[ug] = 1;
+        hold[ug] = bound(gid, sd);
       }
     }
     const double lsq_tol = opt.rank_tolerance * std::max(sscale, row_scale);
@@ -503,6 +511,7 @@ struct HqpSolver::Impl {
           w.push_back(block);
           in_w[ub] = 1;
           side[ub] = block_side;
+          hold[ub] = cx[ub];
         } else {
           side[ub] = block_side;
         }
