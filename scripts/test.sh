@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Sets everything up and runs every test: the unit tests in the release build, the dashboard's
-# browser tests against the release server, then the unit tests again under
+# browser tests and the Foxglove client tests against the release server, then the unit tests again under
 # AddressSanitizer + UndefinedBehaviorSanitizer. Benchmarks are separate (scripts/bench.sh).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -15,6 +15,10 @@ ctest --preset release -j "$jobs"
 node --test "$root/tests/browser/dashboard.test.mjs"
 # The page's frame time and memory over a session with the full collision matrix (60 s by default).
 node --test "$root/tests/browser/perf.test.mjs"
+
+# The Foxglove WebSocket protocol, tested with Foxglove's own client library (docs/foxglove.md).
+"$root/tests/foxglove/prepare.sh"
+node --test "$root/tests/foxglove/foxglove.test.mjs"
 
 "$root/scripts/setup.sh" asan
 ctest --preset asan -j "$jobs"

@@ -1,5 +1,6 @@
 #include "net/http_session.hpp"
 
+#include "foxglove/session.hpp"
 #include "net/static_files.hpp"
 #include "net/websocket_session.hpp"
 
@@ -89,6 +90,11 @@ void HttpSession::onRead(beast::error_code ec, std::size_t /*bytes*/) {
     if (hub_.shuttingDown())
       return send(textResponse(req, http::status::service_unavailable, "text/plain", "shutting down\n"));
     stream_.expires_never();
+    // The subprotocol chooses the protocol: Foxglove's when offered, else the native one.
+    if (auto subprotocol = foxglove::chooseSubprotocol(req[http::field::sec_websocket_protocol])) {
+      std::make_shared<foxglove::FoxgloveSession>(stream_.release_socket(), hub_, std::move(*subprotocol))->run(parser_->release());
+      return;
+    }
     std::make_shared<WebSocketSession>(stream_.release_socket(), hub_)->run(parser_->release());
     return;
   }

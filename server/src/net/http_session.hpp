@@ -1,6 +1,7 @@
 #pragma once
 // One HTTP connection: answers GET requests (dashboard files, /api/*, /healthz, /metrics) and
-// hands a WebSocket upgrade on /ws to a WebSocketSession after checking the Origin.
+// hands a WebSocket upgrade on /ws, after checking the Origin, to a FoxgloveSession when the
+// client asks for a Foxglove subprotocol, else to a (native) WebSocketSession.
 
 #include "net/hub.hpp"
 

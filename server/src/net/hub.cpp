@@ -1,6 +1,7 @@
 #include "net/hub.hpp"
 
-#include "net/websocket_session.hpp"
+#include "foxglove/encoder.hpp"
+#include "net/session.hpp"
 #include "protocol/state_json.hpp"
 
 #include <chrono>
@@ -8,11 +9,11 @@
 namespace capstack::server {
 
 Hub::Hub(ControlLoop& loop, Metrics& metrics, const ServerOptions& options)
-    : loop_(loop), metrics_(metrics), options_(options) {}
+    : loop_(loop), metrics_(metrics), options_(options), foxglove_(std::make_unique<foxglove::Encoder>(loop)) {}
 
 Hub::~Hub() { stopPublisher(); }
 
-std::uint64_t Hub::add(const std::shared_ptr<WebSocketSession>& session) {
+std::uint64_t Hub::add(const std::shared_ptr<Session>& session) {
   std::lock_guard lock(mutex_);
   const std::uint64_t id = next_id_++;
   sessions_[id] = session;
@@ -29,7 +30,7 @@ std::size_t Hub::sessionCount() const {
   return sessions_.size();
 }
 
-void Hub::sessions(std::vector<std::shared_ptr<WebSocketSession>>& out) const {
+void Hub::sessions(std::vector<std::shared_ptr<Session>>& out) const {
   out.clear();
   std::lock_guard lock(mutex_);
   for (const auto& [id, weak] : sessions_)
@@ -55,7 +56,7 @@ void Hub::stopPublisher() {
 void Hub::closeAll() {
   shutting_down_ = true;
   const auto text = std::make_shared<const std::string>(R"({"type":"event","event":"shutdown"})");
-  std::vector<std::shared_ptr<WebSocketSession>> all;
+  std::vector<std::shared_ptr<Session>> all;
   sessions(all);
   for (const auto& s : all) {
     s->deliver(text);
@@ -69,9 +70,8 @@ void Hub::publish() {
   std::uint64_t frames_seen = loop_.framesDue();
   std::uint64_t seq = 0;
   std::vector<Outgoing> outbox;
-  std::vector<std::shared_ptr<WebSocketSession>> targets;
-  std::map<std::uint64_t, std::shared_ptr<WebSocketSession>> by_id;
-  const double half_tick = 0.5 / options_.rate;
+  std::vector<std::shared_ptr<Session>> targets;
+  std::map<std::uint64_t, std::shared_ptr<Session>> by_id;
   while (!stop_.load()) {
     wake.wait(seen, std::memory_order_acquire);
     seen = wake.load(std::memory_order_acquire);
@@ -91,6 +91,9 @@ void Hub::publish() {
         }
       }
       outbox.clear();
+      // Holding sessions between wake-ups would keep closed ones alive until the next reply.
+      by_id.clear();
+      targets.clear();
     }
 
     const std::uint64_t due = loop_.framesDue();
@@ -107,15 +110,10 @@ void Hub::publish() {
       latest_state_ = frame;
     }
     sessions(targets);
-    for (const auto& s : targets) {
-      if (!s->wantsState()) continue;
-      const double rate = s->rate();
-      if (rate > 0.0 && rate < options_.stream_rate) {
-        if (snap.time + half_tick < s->next_state_time) continue;
-        s->next_state_time = std::max(s->next_state_time + 1.0 / rate, snap.time + 1.0 / rate - 1.0 / options_.stream_rate);
-      }
-      s->offerState(frame);
-    }
+    foxglove_->begin(snap);
+    PublishedFrame published{snap, frame, *foxglove_};
+    for (const auto& s : targets) s->offer(published);
+    targets.clear();
   }
 }
 

@@ -1,7 +1,8 @@
 #pragma once
-// The hub between the control loop and the WebSocket sessions: the session registry and the
-// publisher thread, which serialises each due state frame once and hands the same shared string
-// to every subscribed session, and routes acks and events from the loop's outbox.
+// The hub between the control loop and the WebSocket sessions (native or Foxglove): the session
+// registry and the publisher thread, which serialises each due state frame once and hands the
+// same shared strings to every session that wants them, and routes acks and events from the
+// loop's outbox.
 
 #include "config/options.hpp"
 #include "loop/control_loop.hpp"
@@ -15,16 +16,20 @@
 #include <thread>
 #include <vector>
 
+namespace capstack::foxglove {
+class Encoder;
+}
+
 namespace capstack::server {
 
-class WebSocketSession;
+class Session;
 
 class Hub {
  public:
   Hub(ControlLoop& loop, Metrics& metrics, const ServerOptions& options);
   ~Hub();
 
-  std::uint64_t add(const std::shared_ptr<WebSocketSession>& session);
+  std::uint64_t add(const std::shared_ptr<Session>& session);
   void remove(std::uint64_t id);
   std::size_t sessionCount() const;
 
@@ -41,16 +46,17 @@ class Hub {
 
  private:
   void publish();
-  void sessions(std::vector<std::shared_ptr<WebSocketSession>>& out) const;
+  void sessions(std::vector<std::shared_ptr<Session>>& out) const;
 
   ControlLoop& loop_;
   Metrics& metrics_;
   const ServerOptions& options_;
   mutable std::mutex mutex_;
-  std::map<std::uint64_t, std::weak_ptr<WebSocketSession>> sessions_;
+  std::map<std::uint64_t, std::weak_ptr<Session>> sessions_;
   std::uint64_t next_id_ = 1;
   mutable std::mutex state_mutex_;
   SharedText latest_state_;
+  std::unique_ptr<foxglove::Encoder> foxglove_;  // publisher thread only
   std::thread publisher_;
   std::atomic<bool> stop_{false}, shutting_down_{false};
 };

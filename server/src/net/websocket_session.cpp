@@ -136,6 +136,18 @@ void WebSocketSession::reply(const json& message) {
   enqueue(std::make_shared<const std::string>(message.dump(-1, ' ', false, json::error_handler_t::replace)));
 }
 
+void WebSocketSession::offer(PublishedFrame& frame) {
+  if (!want_state_.load(std::memory_order_relaxed)) return;
+  const double rate = rate_.load(std::memory_order_relaxed);
+  const double stream = hub_.options().stream_rate;
+  const double t = frame.snapshot.time;
+  if (rate > 0.0 && rate < stream) {
+    if (t + 0.5 / hub_.options().rate < next_state_time_) return;
+    next_state_time_ = std::max(next_state_time_ + 1.0 / rate, t + 1.0 / rate - 1.0 / stream);
+  }
+  offerState(frame.native);
+}
+
 void WebSocketSession::offerState(SharedText frame) {
   net::post(ws_.get_executor(), [self = shared_from_this(), frame = std::move(frame)]() mutable {
     if (!self->open_ || self->closing_) return;

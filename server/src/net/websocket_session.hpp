@@ -4,6 +4,7 @@
 // lanes — a latest-value slot for state frames and a bounded queue for acks and events.
 
 #include "net/hub.hpp"
+#include "net/session.hpp"
 
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
@@ -24,24 +25,23 @@ namespace websocket = beast::websocket;
 using tcp = boost::asio::ip::tcp;
 
 
-class WebSocketSession : public std::enable_shared_from_this<WebSocketSession> {
+// The native JSON protocol (docs/protocol.md).
+class WebSocketSession : public Session, public std::enable_shared_from_this<WebSocketSession> {
  public:
   WebSocketSession(tcp::socket&& socket, Hub& hub);
-  ~WebSocketSession();
+  ~WebSocketSession() override;
 
   void run(http::request<http::string_body> request);
 
   // Thread-safe: they post to the session's strand.
   void offerState(SharedText frame);
-  void deliver(SharedText message);
-  void shutdown();
+  void deliver(SharedText message) override;
+  void shutdown() override;
 
-  std::uint64_t id() const { return id_; }
-  bool wantsEvents() const { return want_events_.load(std::memory_order_relaxed); }
-  bool wantsState() const { return want_state_.load(std::memory_order_relaxed); }
-  double rate() const { return rate_.load(std::memory_order_relaxed); }
-  // Publisher thread only: control time of the next state frame this session wants.
-  double next_state_time = 0.0;
+  std::uint64_t id() const override { return id_; }
+  bool wantsEvents() const override { return want_events_.load(std::memory_order_relaxed); }
+  // Publisher thread only: offers the state frame when the subscribed rate wants one.
+  void offer(PublishedFrame& frame) override;
 
  private:
   void onAccept(beast::error_code ec);
@@ -66,6 +66,7 @@ class WebSocketSession : public std::enable_shared_from_this<WebSocketSession> {
   std::atomic<double> rate_{0.0};
   double tokens_ = 0.0;
   std::chrono::steady_clock::time_point refilled_;
+  double next_state_time_ = 0.0;  // publisher thread: control time of the next frame wanted
 };
 
 }  // namespace capstack::server

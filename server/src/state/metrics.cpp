@@ -70,6 +70,17 @@ std::string Metrics::render() const {
   counter(out, "capstack_messages_sent_total", "Acks, errors and events written to clients.", messages_sent.load(std::memory_order_relaxed));
   counter(out, "capstack_commands_accepted_total", "Commands acknowledged.", commands_accepted.load(std::memory_order_relaxed));
   counter(out, "capstack_commands_rejected_total", "Commands answered with an error.", commands_rejected.load(std::memory_order_relaxed));
+  line(out,
+       "# HELP capstack_foxglove_sessions Connected Foxglove WebSocket clients.\n# TYPE capstack_foxglove_sessions gauge\n"
+       "capstack_foxglove_sessions %lld\n",
+       static_cast<long long>(foxglove_sessions.load(std::memory_order_relaxed)));
+  counter(out, "capstack_foxglove_sessions_total", "Foxglove WebSocket clients accepted.", foxglove_sessions_total.load(std::memory_order_relaxed));
+  counter(out, "capstack_foxglove_messages_sent_total", "Channel messages written to Foxglove clients.",
+          foxglove_messages_sent.load(std::memory_order_relaxed));
+  counter(out, "capstack_foxglove_messages_dropped_total", "Channel messages replaced by a newer one before a Foxglove client could take them.",
+          foxglove_messages_dropped.load(std::memory_order_relaxed));
+  counter(out, "capstack_foxglove_client_messages_total", "Messages Foxglove clients published on client channels.",
+          foxglove_client_messages.load(std::memory_order_relaxed));
   return out;
 }
 

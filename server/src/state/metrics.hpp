@@ -38,6 +38,10 @@ struct Metrics {
   std::atomic<std::uint64_t> frames_published{0}, frames_sent{0}, frames_dropped{0};
   std::atomic<std::uint64_t> messages_sent{0}, clients_total{0}, clients_closed_slow{0};
   std::atomic<std::int64_t> clients{0};
+  // Foxglove WebSocket sessions (also counted in clients): messages are per channel message.
+  std::atomic<std::int64_t> foxglove_sessions{0};
+  std::atomic<std::uint64_t> foxglove_sessions_total{0}, foxglove_messages_sent{0}, foxglove_messages_dropped{0};
+  std::atomic<std::uint64_t> foxglove_client_messages{0};
   std::atomic<std::uint64_t> measured_rate_mhz{0};  // ticks per second over the last second, ×1000
   double configured_rate = 0.0;
 
