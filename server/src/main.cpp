@@ -56,6 +56,8 @@ int main(int argc, char** argv) {
     lo.rate = options.rate;
     lo.stream_rate = options.stream_rate;
     lo.lease_timeout = options.lease_timeout;
+    lo.spin_seconds = std::min(options.spin, 0.5 / options.rate);
+    lo.realtime_priority = options.realtime_priority;
     lo.token_required = !options.token.empty();
     lo.token = options.token;
     auto robot = std::make_unique<SimulatedRobot>();

@@ -82,6 +82,7 @@ CollisionMatrix::CollisionMatrix(const model::RobotModel& model, CollisionSetup 
   p0_W_.resize(capsules_.size());
   p1_W_.resize(capsules_.size());
   centre_W_.resize(capsules_.size());
+  segment_W_.resize(capsules_.size());
   bound_radius_.resize(capsules_.size());
   for (std::size_t c = 0; c < capsules_.size(); ++c)
     bound_radius_[c] = 0.5 * (capsules_[c].b_L - capsules_[c].a_L).norm() + capsules_[c].radius;
@@ -170,6 +171,7 @@ void CollisionMatrix::update(const kinematics::KinematicsData& kin) {
     p0_W_[c] = X * capsules_[c].a_L;
     p1_W_[c] = X * capsules_[c].b_L;
     centre_W_[c] = 0.5 * (p0_W_[c] + p1_W_[c]);
+    segment_W_[c] = geometry::prepare_segment(p0_W_[c].data(), p1_W_[c].data());
   }
 }
 
@@ -177,21 +179,27 @@ const PairResult& CollisionMatrix::evaluate(int pair) {
   const std::size_t k = static_cast<std::size_t>(pair);
   ++tick_counters_.requests;
   ++total_counters_.requests;
-  PairResult& r = results_[k];
-  if (stamp_[k] == tick_) return r;
+  if (stamp_[k] == tick_) return results_[k];
+  return compute(k);
+}
+
+const PairResult& CollisionMatrix::compute(std::size_t k) {
   stamp_[k] = tick_;
+  PairResult& r = results_[k];
   const Pair& p = pairs_[k];
   const std::size_t a = static_cast<std::size_t>(p.a);
   const Eigen::Vector3d hint = has_normal_[k] != 0 ? r.nhat_BA_W : Eigen::Vector3d::Zero();
-  const Eigen::Vector3d centre_B = p.isObjectPair() ? objects_[static_cast<std::size_t>(p.object)].X_WO.translation()
-                                                    : centre_W_[static_cast<std::size_t>(p.b)];
+  const Eigen::Vector3d& centre_B = p.isObjectPair() ? objects_[static_cast<std::size_t>(p.object)].X_WO.translation()
+                                                     : centre_W_[static_cast<std::size_t>(p.b)];
   const double bound_B = p.isObjectPair() ? object_bound_radius_[static_cast<std::size_t>(p.object)]
                                           : bound_radius_[static_cast<std::size_t>(p.b)];
-  const double lower_bound = (centre_W_[a] - centre_B).norm() - bound_radius_[a] - bound_B;
   r.evaluated = true;
-  if (lower_bound > params_[k].d_i) {
+  // Cull on squared distances: the square root is only needed for pairs that are culled.
+  const double reach = params_[k].d_i + bound_radius_[a] + bound_B;
+  const double centre_distance2 = (centre_W_[a] - centre_B).squaredNorm();
+  if (reach < 0.0 || centre_distance2 > reach * reach) {
     r.culled = true;
-    r.distance = lower_bound;
+    r.distance = std::sqrt(centre_distance2) - bound_radius_[a] - bound_B;
     ++tick_counters_.culled;
     ++total_counters_.culled;
     return r;
@@ -199,12 +207,15 @@ const PairResult& CollisionMatrix::evaluate(int pair) {
   r.culled = false;
   ++tick_counters_.evaluated;
   ++total_counters_.evaluated;
-  const geometry::CapsuleSegment A{p0_W_[a], p1_W_[a], capsules_[a].radius};
   if (!p.isObjectPair()) {
+    // The kernel writes straight into the cached result (the hint was copied out above).
     const std::size_t b = static_cast<std::size_t>(p.b);
-    static_cast<geometry::SignedDistancePair&>(r) =
-        geometry::closest_points_capsule_capsule(A, {p0_W_[b], p1_W_[b], capsules_[b].radius}, hint);
+    const geometry::PreparedSegment& A = segment_W_[a];
+    const geometry::PreparedSegment& B = segment_W_[b];
+    geometry::detail::finish_capsule_pair(geometry::closest_points_segment_segment(A, B), A.p, A.d, capsules_[a].radius,
+                                          B.p, B.d, capsules_[b].radius, hint, r);
   } else {
+    const geometry::CapsuleSegment A{p0_W_[a], p1_W_[a], capsules_[a].radius};
     const Object& obj = objects_[static_cast<std::size_t>(p.object)];
     static_cast<geometry::SignedDistancePair&>(r) = shape_distance_.compute(A, obj.shape, obj.X_WO, geometry::ShapeDistanceMethod::kPreferAnalytic, hint);
   }
@@ -213,8 +224,27 @@ const PairResult& CollisionMatrix::evaluate(int pair) {
 }
 
 void CollisionMatrix::evaluateAll() {
-  for (int k = 0; k < pairCount(); ++k)
-    if (isLive(k)) evaluate(k);
+  // Self pairs first, in one pass without the per-request bookkeeping; then the pairs of the
+  // objects present.
+  const std::size_t self = static_cast<std::size_t>(self_pairs_);
+  std::uint64_t requests = 0;
+  for (std::size_t k = 0; k < self; ++k) {
+    if (!params_[k].enabled) continue;
+    ++requests;
+    if (stamp_[k] != tick_) compute(k);
+  }
+  const std::size_t nc = capsules_.size();
+  for (std::size_t o = 0; o < objects_.size(); ++o) {
+    if (!objects_[o].active) continue;
+    for (std::size_t c = 0; c < nc; ++c) {
+      const std::size_t k = self + o * nc + c;
+      if (!params_[k].enabled) continue;
+      ++requests;
+      if (stamp_[k] != tick_) compute(k);
+    }
+  }
+  tick_counters_.requests += requests;
+  total_counters_.requests += requests;
 }
 
 }  // namespace capstack::collision

@@ -59,6 +59,15 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
     if (v < 16) throw std::invalid_argument(what + ": must be at least 16");
     o.max_queued_messages = static_cast<std::size_t>(v);
   } else if (key == "io-threads") o.io_threads = static_cast<int>(positive(what, parseNumber(what, value), 64));
+  else if (key == "spin-us") {
+    const double v = parseNumber(what, value);
+    if (!(v >= 0 && v <= 1000)) throw std::invalid_argument(what + ": must be in [0, 1000] microseconds");
+    o.spin = v * 1e-6;
+  } else if (key == "realtime-priority") {
+    const double v = parseNumber(what, value);
+    if (!(v >= 0 && v <= 99) || v != std::floor(v)) throw std::invalid_argument(what + ": must be an integer in [0, 99]");
+    o.realtime_priority = static_cast<int>(v);
+  }
   else throw std::invalid_argument("unknown option --" + key + " (see --help)");
 }
 
@@ -103,6 +112,7 @@ std::string usage(const char* argv0) {
          " [--config FILE] [--scenario FILE] [--bind ADDR] [--port N] [--rate HZ] [--stream-rate HZ]\n"
          "       [--token TOKEN] [--allow-origin ORIGIN]... [--web-root DIR] [--max-message-bytes N]\n"
          "       [--lease-timeout S] [--max-commands-per-second N] [--max-queued-messages N] [--io-threads N]\n"
+         "       [--spin-us N] [--realtime-priority P]\n"
          "Flags also accept --flag=value. See docs/server.md.\n";
 }
 

@@ -22,6 +22,8 @@ struct ServerOptions {
   double max_commands_per_second = 500.0; // per client; bursts of twice that
   std::size_t max_queued_messages = 256;  // per client: acks, errors and events waiting to be sent
   int io_threads = 2;
+  double spin = 100e-6;       // control loop: spin this long before each deadline [s] (0: sleep only)
+  int realtime_priority = 0;  // control loop: SCHED_FIFO priority (1..99), 0: normal policy
 };
 
 // Throws std::invalid_argument with a message naming the flag or config key. Sets `help` for

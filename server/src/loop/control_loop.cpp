@@ -7,7 +7,14 @@
 #include "capstack/tasks/gaze_task.hpp"
 #include "capstack/tasks/multi_point_task.hpp"
 
+#include <pthread.h>
+#include <sched.h>
+#include <sys/prctl.h>
+
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <stdexcept>
 #include <type_traits>
 
@@ -71,7 +78,39 @@ ControlLoop::~ControlLoop() { stop(); }
 void ControlLoop::start() {
   stop_ = false;
   running_ = true;
-  thread_ = std::thread([this] { run(); });
+  thread_ = std::thread([this] {
+    configureThread();
+    run();
+  });
+}
+
+void ControlLoop::configureThread() {
+  // The default timer slack (50 µs) lets the kernel wake the loop up to 50 µs late on purpose.
+  prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
+  if (options_.realtime_priority > 0) {
+    sched_param sp{};
+    sp.sched_priority = options_.realtime_priority;
+    const int err = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    if (err != 0)
+      std::fprintf(stderr, "warning: SCHED_FIFO priority %d refused (%s); the control loop runs at normal priority\n",
+                   options_.realtime_priority, std::strerror(err));
+    else
+      std::printf("  control loop: SCHED_FIFO priority %d\n", options_.realtime_priority);
+  }
+}
+
+void ControlLoop::waitUntil(Clock::time_point deadline) {
+  const auto spin = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.spin_seconds));
+  if (spin.count() > 0) {
+    std::this_thread::sleep_until(deadline - spin);
+    while (Clock::now() < deadline) {
+#if defined(__x86_64__) || defined(__i386__)
+      __builtin_ia32_pause();
+#endif
+    }
+  } else {
+    std::this_thread::sleep_until(deadline);
+  }
 }
 
 void ControlLoop::stop() {
@@ -258,7 +297,7 @@ void ControlLoop::run() {
       // Far behind (e.g. the process was stopped): skip the missed ticks instead of racing.
       if (end - deadline > 4 * period) deadline = end;
     }
-    std::this_thread::sleep_until(deadline);
+    waitUntil(deadline);
   }
   running_ = false;
 }

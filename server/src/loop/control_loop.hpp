@@ -38,6 +38,11 @@ struct LoopOptions {
   double stream_rate = 60.0;    // Hz
   double lease_timeout = 0.2;   // s
   std::size_t queue_capacity = 1024;
+  // Wake-up: sleep until spin_seconds before the deadline, then spin to it (costs about
+  // spin_seconds × rate of one core; 0 = sleep only). realtime_priority > 0 asks for SCHED_FIFO
+  // at that priority (needs CAP_SYS_NICE or an rtprio limit; refused → a warning, normal policy).
+  double spin_seconds = 0.0;
+  int realtime_priority = 0;
   bool token_required = false;
   std::string token;
 };
@@ -89,6 +94,8 @@ class ControlLoop {
   struct Reply;
 
   void run();
+  void configureThread();
+  void waitUntil(Clock::time_point deadline);
   void applyCommands(Clock::time_point now);
   void apply(std::uint64_t session, const protocol::Message& m, Clock::time_point now);
   nlohmann::json execute(std::uint64_t session, const protocol::Command& c, Clock::time_point now);

@@ -123,7 +123,10 @@ class CollisionMatrix {
   std::vector<PairResult> results_;
   std::vector<std::uint64_t> stamp_;     // tick at which each pair was last evaluated
   std::vector<std::uint8_t> has_normal_; // the stored normal can serve as the next hint
+  const PairResult& compute(std::size_t pair);  // evaluate() after the cache check
+
   std::vector<Eigen::Vector3d> p0_W_, p1_W_, centre_W_;
+  std::vector<geometry::PreparedSegment> segment_W_;  // p0_W_, p1_W_ prepared for the kernel
   std::vector<double> bound_radius_;  // bounding sphere of each capsule
   std::vector<double> object_bound_radius_;
   geometry::CapsuleShapeDistance shape_distance_;

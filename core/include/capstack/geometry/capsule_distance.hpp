@@ -81,19 +81,24 @@ CAPSTACK_GEOMETRY_INLINE void finish_capsule_pair(const SegmentClosestPoints& se
 
 }  // namespace detail
 
+// Signed distance between capsules given as prepared centre segments with radii, in one frame W
+// (the collision matrix prepares each capsule once per tick). nhat_hint_W as below.
+CAPSTACK_GEOMETRY_INLINE SignedDistancePair closest_points_capsule_capsule(
+    const PreparedSegment& a, double radius_a, const PreparedSegment& b, double radius_b,
+    const Eigen::Vector3d& nhat_hint_W = Eigen::Vector3d::Zero()) noexcept {
+  const SegmentClosestPoints seg = closest_points_segment_segment(a, b);
+  SignedDistancePair out;
+  detail::finish_capsule_pair(seg, a.p, a.d, radius_a, b.p, b.d, radius_b, nhat_hint_W, out);
+  return out;
+}
+
 // Signed distance between capsules A and B given in the same frame W.
 // Preconditions: finite coordinates, radii >= 0. nhat_hint_W: optional (zero = none), see top.
 CAPSTACK_GEOMETRY_INLINE SignedDistancePair closest_points_capsule_capsule(
     const CapsuleSegment& a, const CapsuleSegment& b,
     const Eigen::Vector3d& nhat_hint_W = Eigen::Vector3d::Zero()) noexcept {
-  const SegmentClosestPoints seg =
-      closest_points_segment_segment(a.p0.data(), a.p1.data(), b.p0.data(), b.p1.data());
-  const double dA[3] = {a.p1.x() - a.p0.x(), a.p1.y() - a.p0.y(), a.p1.z() - a.p0.z()};
-  const double dB[3] = {b.p1.x() - b.p0.x(), b.p1.y() - b.p0.y(), b.p1.z() - b.p0.z()};
-  SignedDistancePair out;
-  detail::finish_capsule_pair(seg, a.p0.data(), dA, a.radius, b.p0.data(), dB, b.radius,
-                              nhat_hint_W, out);
-  return out;
+  return closest_points_capsule_capsule(prepare_segment(a.p0.data(), a.p1.data()), a.radius,
+                                        prepare_segment(b.p0.data(), b.p1.data()), b.radius, nhat_hint_W);
 }
 
 // Batched: out[i] = closest_points_capsule_capsule(a[i], b[i], hints[i]).

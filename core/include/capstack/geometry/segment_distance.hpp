@@ -88,20 +88,37 @@ inline constexpr double kMinSquaredLength = std::numeric_limits<double>::min();
 
 }  // namespace detail
 
-// Closest points between segment A = [pA, qA] and segment B = [pB, qB].
-// Inputs: pointers to 3 doubles each (x, y, z), all in the same frame, finite. Segments may have
-// zero length. The returned s, t are always in [0, 1]; for ties (parallel overlap) the choice is
-// the one described at the top of this file.
-CAPSTACK_GEOMETRY_INLINE SegmentClosestPoints closest_points_segment_segment(const double* pA, const double* qA,
-                                                           const double* pB,
-                                                           const double* qB) noexcept {
+// A segment prepared for many queries: origin p, direction d = q - p, |d|^2 and 1/|d|^2 (0 for
+// a point). A caller that meets each segment in many pairs (a collision matrix) prepares it once.
+struct PreparedSegment {
+  double p[3] = {0.0, 0.0, 0.0};
+  double d[3] = {0.0, 0.0, 0.0};
+  double dd = 0.0;
+  double inv_dd = 0.0;
+};
+
+CAPSTACK_GEOMETRY_INLINE PreparedSegment prepare_segment(const double* p, const double* q) noexcept {
+  PreparedSegment s;
+  for (int i = 0; i < 3; ++i) {
+    s.p[i] = p[i];
+    s.d[i] = q[i] - p[i];
+  }
+  s.dd = detail::dot3(s.d, s.d);
+  s.inv_dd = s.dd > detail::kMinSquaredLength ? 1.0 / s.dd : 0.0;
+  return s;
+}
+
+// Closest points between prepared segments A and B (same frame). The returned s, t are always in
+// [0, 1]; for ties (parallel overlap) the choice is the one described at the top of this file.
+CAPSTACK_GEOMETRY_INLINE SegmentClosestPoints closest_points_segment_segment(const PreparedSegment& A,
+                                                                             const PreparedSegment& B) noexcept {
   using detail::clamp01;
   using detail::dot3;
-  const double dA[3] = {qA[0] - pA[0], qA[1] - pA[1], qA[2] - pA[2]};
-  const double dB[3] = {qB[0] - pB[0], qB[1] - pB[1], qB[2] - pB[2]};
-  const double r[3] = {pA[0] - pB[0], pA[1] - pB[1], pA[2] - pB[2]};
-  const double a = dot3(dA, dA);
-  const double c = dot3(dB, dB);
+  const double* dA = A.d;
+  const double* dB = B.d;
+  const double r[3] = {A.p[0] - B.p[0], A.p[1] - B.p[1], A.p[2] - B.p[2]};
+  const double a = A.dd;
+  const double c = B.dd;
   const double d = dot3(dA, r);
   const double e = dot3(dB, r);
 
@@ -145,11 +162,9 @@ CAPSTACK_GEOMETRY_INLINE SegmentClosestPoints closest_points_segment_segment(con
       // for this convex problem; branch-free because the clamping pattern is unpredictable.
       double w[3];
       detail::cross3(dB, r, w);
-      const double inv_a = 1.0 / a;
-      const double inv_c = 1.0 / c;
       s = clamp01(dot3(w, n) / nn);
-      t = clamp01((e + b * s) * inv_c);
-      s = clamp01((b * t - d) * inv_a);
+      t = clamp01((e + b * s) * B.inv_dd);
+      s = clamp01((b * t - d) * A.inv_dd);
     }
   }
   out.s = s;
@@ -157,6 +172,15 @@ CAPSTACK_GEOMETRY_INLINE SegmentClosestPoints closest_points_segment_segment(con
   for (int i = 0; i < 3; ++i) out.v[i] = r[i] + s * dA[i] - t * dB[i];
   out.distance = std::sqrt(dot3(out.v, out.v));
   return out;
+}
+
+// Closest points between segment A = [pA, qA] and segment B = [pB, qB].
+// Inputs: pointers to 3 doubles each (x, y, z), all in the same frame, finite. Segments may have
+// zero length.
+CAPSTACK_GEOMETRY_INLINE SegmentClosestPoints closest_points_segment_segment(const double* pA, const double* qA,
+                                                                             const double* pB,
+                                                                             const double* qB) noexcept {
+  return closest_points_segment_segment(prepare_segment(pA, qA), prepare_segment(pB, qB));
 }
 
 }  // namespace capstack::geometry
