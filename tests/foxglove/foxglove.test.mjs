@@ -45,6 +45,41 @@ async function until(fn, what, timeout = 15000) {
   }
 }
 
+// The JSON-schema subset viewers turn into message definitions: one string type per node.
+const TYPES = new Set(['object', 'array', 'string', 'number', 'integer', 'boolean']);
+function checkSchema(schema, path) {
+  assert.ok(TYPES.has(schema.type), `${path}: type ${JSON.stringify(schema.type)}`);
+  if (schema.type === 'array') checkSchema(schema.items, `${path}[]`);
+  if (schema.type === 'object') {
+    for (const [k, v] of Object.entries(schema.properties || {})) checkSchema(v, `${path}.${k}`);
+    for (const r of schema.required || []) assert.ok(schema.properties[r], `${path}: required ${r} is a property`);
+    if (schema.additionalProperties) checkSchema(schema.additionalProperties, `${path}.*`);
+  }
+}
+/** The message has exactly the advertised shape: required fields, types, no undeclared fields. */
+function conforms(schema, value, path) {
+  switch (schema.type) {
+    case 'object': {
+      assert.ok(value !== null && typeof value === 'object' && !Array.isArray(value), `${path}: an object`);
+      for (const r of schema.required || []) assert.ok(r in value, `${path}.${r} present`);
+      for (const [k, v] of Object.entries(value)) {
+        const sub = (schema.properties || {})[k] || schema.additionalProperties;
+        assert.ok(sub, `${path}.${k} is declared in the schema`);
+        conforms(sub, v, `${path}.${k}`);
+      }
+      break;
+    }
+    case 'array':
+      assert.ok(Array.isArray(value), `${path}: an array`);
+      value.forEach((v, i) => conforms(schema.items, v, `${path}[${i}]`));
+      break;
+    case 'integer': assert.ok(Number.isInteger(value), `${path}: integer, got ${value}`); break;
+    case 'number': assert.equal(typeof value, 'number', `${path}: number`); break;
+    default: assert.equal(typeof value, schema.type, `${path}: ${schema.type}`);
+  }
+  if (schema.enum) assert.ok(schema.enum.includes(value), `${path}: ${value} in ${schema.enum}`);
+}
+
 /** A FoxgloveClient with what it received: server info, channels, statuses, latest message per topic. */
 class Viewer {
   constructor(subprotocols = [FoxgloveClient.SUPPORTED_SUBPROTOCOL]) {
@@ -131,6 +166,10 @@ test('both subprotocol names are accepted and answered; without one the native p
     assert.equal(v.info.metadata.token_required, 'true');
     v.close();
   }
+  // Only unknown subprotocols: the native protocol, which answers none (a browser would then fail).
+  const unknown = new WebSocket(`ws://127.0.0.1:${server.port}/ws`, ['x.unknown']);
+  const failure = await new Promise((resolve) => { unknown.once('error', resolve); unknown.once('open', () => resolve(null)); });
+  assert.match(String(failure && failure.message), /no subprotocol/i);
   const native = new WebSocket(`ws://127.0.0.1:${server.port}/ws`);
   const hello = await new Promise((resolve, reject) => {
     native.once('message', (d) => resolve(JSON.parse(d.toString())));
@@ -156,6 +195,7 @@ test('channels are advertised with JSON encoding and parseable JSON schemas', as
     assert.equal(c.schemaEncoding, 'jsonschema');
     const schema = JSON.parse(c.schema);
     assert.equal(schema.type, 'object', `${topic} schema is an object schema`);
+    checkSchema(schema, topic);
     ids.add(c.id);
   }
   assert.equal(ids.size, v.channels.size, 'channel ids are unique');
@@ -170,6 +210,8 @@ test('SceneUpdate: every capsule of /api/model as a cylinder plus two spheres; p
   v.subscribe('/capstack/distances');
   const scene = await v.next('/capstack/scene', (m) => m.entities.length > 0);
   const { message: distances } = await until(() => v.latest.get('/capstack/distances'), 'distances');
+  conforms(JSON.parse(v.channels.get('/capstack/scene').schema), scene, 'scene');
+  conforms(JSON.parse(v.channels.get('/capstack/distances').schema), distances, 'distances');
   assert.deepEqual(scene.deletions.map((d) => d.type), [1], 'each update replaces the whole scene');
   const byId = new Map(scene.entities.map((e) => [e.id, e]));
   const root = model.links.find((l) => l.parent === null).name;
@@ -238,6 +280,7 @@ test('FrameTransforms for every link; plot channels carry numbers', async () => 
   assert.equal(joints.position.length, model.joints.length);
   const robot = await v.next('/capstack/robot');
   assert.equal(robot.estop, false);
+  for (const [topic, { message }] of v.latest) conforms(JSON.parse(v.channels.get(topic).schema), message, topic);
   assert.equal(v.latest.get('/tf').timestamp > 0n, true, 'message data carries a receive time');
   v.close();
 });
@@ -284,7 +327,7 @@ test('publishing: refused without the operator role, then a target moves the rob
   await op.status((s) => s.level === 2 && /bad_token/.test(s.message), 'a wrong token is refused');
   op.publish(command, { type: 'take_operator', token: TOKEN });
   await op.status((s) => s.level === 0 && /take_operator ok/.test(s.message), 'operator role taken');
-  await op.next('/capstack/robot', (r) => r.operator !== null, 'robot channel names the operator');
+  await op.next('/capstack/robot', (r) => Number(r.operator) === Number(op.info.metadata.session), 'robot channel names the operator');
 
   // Stream the target (it also renews the lease) and watch the link approach it.
   const distanceToGoal = (m) => {
@@ -315,17 +358,23 @@ test('publishing: refused without the operator role, then a target moves the rob
     const log = await until(() => op.events.find((e) => e.name === 'capstack.estop'), 'the estop event on /capstack/events');
     assert.equal(log.level, 3, 'an e-stop is logged as a warning');
     assert.equal(JSON.parse(log.message).event, 'estop');
+    conforms(JSON.parse(op.channels.get('/capstack/events').schema), log, 'events');
     other.publish(estop, { engaged: false });
     await other.status((s) => s.level === 2 && /release_estop refused \(not_operator\)/.test(s.message), 'release needs the operator');
     const opEstop = op.advertise('/capstack/estop', 'capstack.EStop');
     op.publish(opEstop, { engaged: false });
     await op.next('/capstack/robot', (r) => r.estop === false, 'e-stop released by the operator');
+    other.subscribe('/capstack/robot');
+    streaming = false;
+    await stream;
+    op.close();
+    await other.next('/capstack/robot', (r) => r.operator === undefined && r.watchdog === true,
+      'the role released and the robot held when the operator disconnects');
     other.close();
   } finally {
     streaming = false;
     await stream;
   }
-  op.close();
 });
 
 test('bad client publishing: unknown topics, wrong encodings, unadvertised channels, malformed payloads', async () => {
@@ -341,6 +390,14 @@ test('bad client publishing: unknown topics, wrong encodings, unadvertised chann
   await v.status((s) => s.level === 2 && /not valid JSON/.test(s.message), 'malformed payload refused');
   v.publish(ch, { targets: { left_wrist: { position: [0, 0, 'NaN'] } } });
   await v.status((s) => s.level === 2 && /invalid_field|out_of_range/.test(s.message), 'a bad target is refused by the native parser');
+  const command = v.advertise('/capstack/command');
+  v.client.sendMessage(command, new TextEncoder().encode(`${'{"a":'.repeat(200)}1${'}'.repeat(200)}`));
+  await v.status((s) => s.level === 2 && /nested deeper than/.test(s.message), 'deep nesting refused');
+  v.publish(command, { type: 'no_such_command' });
+  await v.status((s) => s.level === 2 && /unknown_type/.test(s.message), 'an unknown native command refused');
+  const estop = v.advertise('/capstack/estop', 'capstack.EStop');
+  v.publish(estop, { engaged: 'yes' });
+  await v.status((s) => s.level === 2 && /'engaged' must be true or false/.test(s.message), 'a malformed e-stop refused');
   v.client.unadvertise(ch);
   const mark = v.statuses.length;
   v.publish(ch, { targets: {} });

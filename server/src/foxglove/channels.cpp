@@ -1,5 +1,8 @@
 #include "foxglove/channels.hpp"
 
+#include <algorithm>
+#include <initializer_list>
+
 namespace capstack::foxglove {
 namespace {
 
@@ -12,9 +15,13 @@ json integer() { return {{"type", "integer"}}; }
 json boolean() { return {{"type", "boolean"}}; }
 json string() { return {{"type", "string"}}; }
 json array(json items) { return {{"type", "array"}, {"items", std::move(items)}}; }
-json object(std::string_view title, json properties) {
+// Every property is required unless listed in `optional` (those are left out of a message when
+// they have no value, rather than sent as null). Only single string types: viewers derive their
+// message definitions from these schemas and need not understand type unions.
+json object(std::string_view title, json properties, std::initializer_list<std::string_view> optional = {}) {
   json required = json::array();
-  for (const auto& [k, v] : properties.items()) required.push_back(k);
+  for (const auto& [k, v] : properties.items())
+    if (std::find(optional.begin(), optional.end(), k) == optional.end()) required.push_back(k);
   json o{{"type", "object"}, {"properties", std::move(properties)}, {"required", std::move(required)}};
   if (!title.empty()) o["title"] = title;
   return o;
@@ -56,6 +63,18 @@ json sceneUpdate() {
                                                       {"scale_invariant", boolean()},
                                                       {"color", color()},
                                                       {"text", string()}});
+  const json triangles = object("foxglove.TriangleListPrimitive", {{"pose", pose()},
+                                                                 {"points", array(xyz("foxglove.Point3"))},
+                                                                 {"color", color()},
+                                                                 {"colors", array(color())},
+                                                                 {"indices", array(integer())}});
+  const json model = object("foxglove.ModelPrimitive", {{"pose", pose()},
+                                                        {"scale", xyz("foxglove.Vector3")},
+                                                        {"color", color()},
+                                                        {"override_color", boolean()},
+                                                        {"url", string()},
+                                                        {"media_type", string()},
+                                                        {"data", string()}});
   const json entity = object("foxglove.SceneEntity",
                              {{"timestamp", time("time")},
                               {"frame_id", string()},
@@ -68,9 +87,9 @@ json sceneUpdate() {
                               {"spheres", array(sphere)},
                               {"cylinders", array(cylinder)},
                               {"lines", array(line)},
-                              {"triangles", array(json::object())},
+                              {"triangles", array(triangles)},
                               {"texts", array(text)},
-                              {"models", array(json::object())}});
+                              {"models", array(model)}});
   const json deletion = object("foxglove.SceneEntityDeletion",
                                {{"timestamp", time("time")}, {"type", {{"type", "integer"}, {"enum", {0, 1}}}}, {"id", string()}});
   return object("foxglove.SceneUpdate", {{"deletions", array(deletion)}, {"entities", array(entity)}});
@@ -87,11 +106,9 @@ json frameTransforms() {
 
 json distances() {
   const json pair = object("", {{"name", string()}, {"distance", number()}, {"d_s", number()}, {"d_i", number()}, {"active", boolean()}});
-  return object("capstack.Distances", {{"tick", integer()},
-                                       {"min_distance", {{"type", {"number", "null"}}}},
-                                       {"min_pair", {{"type", {"string", "null"}}}},
-                                       {"culled", integer()},
-                                       {"pairs", array(pair)}});
+  return object("capstack.Distances",
+                {{"tick", integer()}, {"min_distance", number()}, {"min_pair", string()}, {"culled", integer()}, {"pairs", array(pair)}},
+                {"min_distance", "min_pair"});
 }
 
 json tasks() {
@@ -118,8 +135,9 @@ json robot() {
                                    {"held", boolean()},
                                    {"estop", boolean()},
                                    {"watchdog", boolean()},
-                                   {"operator", {{"type", {"integer", "null"}}}},
-                                   {"stack_version", integer()}});
+                                   {"operator", integer()},
+                                   {"stack_version", integer()}},
+                {"operator"});
 }
 
 json joints() {

@@ -238,12 +238,12 @@ std::string Encoder::distances() const {
       min_name = name;
     }
   }
-  return json{{"tick", s.tick},
-              {"min_distance", std::isfinite(min_d) ? json(r6(min_d)) : json(nullptr)},
-              {"min_pair", min_name.empty() ? json(nullptr) : json(min_name)},
-              {"culled", s.culled},
-              {"pairs", std::move(pairs)}}
-      .dump(-1, ' ', false, json::error_handler_t::replace);
+  json out{{"tick", s.tick}, {"culled", s.culled}, {"pairs", std::move(pairs)}};
+  if (std::isfinite(min_d)) {  // no pair evaluated: no minimum
+    out["min_distance"] = r6(min_d);
+    out["min_pair"] = min_name;
+  }
+  return out.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 std::string Encoder::tasks() const {
@@ -272,15 +272,11 @@ std::string Encoder::timing() const {
 
 std::string Encoder::robot() const {
   const Snapshot& s = *snapshot_;
-  return json{{"tick", s.tick},
-              {"time", s.time},
-              {"status", statusName(s.status)},
-              {"held", s.held},
-              {"estop", s.estop},
-              {"watchdog", s.watchdog},
-              {"operator", s.operator_session ? json(s.operator_session) : json(nullptr)},
-              {"stack_version", s.stack_version}}
-      .dump();
+  json out{{"tick", s.tick},          {"time", s.time},         {"status", statusName(s.status)},
+           {"held", s.held},          {"estop", s.estop},       {"watchdog", s.watchdog},
+           {"stack_version", s.stack_version}};
+  if (s.operator_session) out["operator"] = s.operator_session;  // absent: nobody holds the role
+  return out.dump();
 }
 
 std::string Encoder::joints() const {
