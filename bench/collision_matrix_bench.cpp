@@ -1,5 +1,6 @@
 // The demo robot's whole collision matrix (29 capsule pairs, culling off so every pair is
-// computed exactly) evaluated by CollisionMatrix::evaluateAll, per pair, side by side with
+// computed exactly) evaluated by CollisionMatrix::evaluateAll (the batched SIMD path) and pair by
+// pair through evaluate() (the lazy path of the tasks), per pair, side by side with
 // fcl::distance on the same capsule pairs (fcl::Capsule objects placed once per configuration,
 // one DistanceRequest reused, the result cleared before each query).
 #include "capstack/collision/collision_matrix.hpp"
@@ -49,6 +50,19 @@ void BM_Capstack_CollisionMatrix(benchmark::State& state) {
 }
 BENCHMARK(BM_Capstack_CollisionMatrix);
 
+// The lazy path the tasks use: evaluate() pair by pair (scalar kernel, per-request bookkeeping).
+void BM_Capstack_PairByPair(benchmark::State& state) {
+  Fixture f;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    f.matrix.update(f.kins[i++ & 31]);
+    for (int k = 0; k < f.matrix.selfPairCount(); ++k) benchmark::DoNotOptimize(f.matrix.evaluate(k).distance);
+  }
+  state.counters["ns_per_pair"] = benchmark::Counter(static_cast<double>(state.iterations()) * f.matrix.selfPairCount(),
+                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_Capstack_PairByPair);
+
 void BM_Fcl_CollisionMatrix(benchmark::State& state) {
   Fixture f;
   const auto& caps = f.matrix.capsules();
@@ -87,5 +101,7 @@ BENCHMARK(BM_Fcl_CollisionMatrix);
 }  // namespace
 
 int main(int argc, char** argv) {
-  return bench::runWithRatios(argc, argv, {{"BM_Capstack_CollisionMatrix", "BM_Fcl_CollisionMatrix"}});
+  return bench::runWithRatios(argc, argv, {{"BM_Capstack_CollisionMatrix", "BM_Fcl_CollisionMatrix"},
+                                           {"BM_Capstack_PairByPair", "BM_Fcl_CollisionMatrix"},
+                                           {"BM_Capstack_CollisionMatrix", "BM_Capstack_PairByPair"}});
 }

@@ -136,6 +136,46 @@ TEST(CollisionMatrix, ResultsMatchTheKernelAndAreConsistent) {
   }
 }
 
+// The batched evaluateAll() and pair-by-pair evaluate() give the same results and counters.
+TEST(CollisionMatrix, EvaluateAllEqualsPairByPairEvaluation) {
+  const Demo d;
+  collision::CollisionMatrix batched(d.model, {d.capsules, d.disabled, {}, {}, 2});
+  collision::CollisionMatrix single(d.model, {d.capsules, d.disabled, {}, {}, 2});
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.translation() = Eigen::Vector3d(0.35, -0.3, 0.95);
+  for (auto* m : {&batched, &single}) m->setObject("ball", geometry::Sphere{0.08}, X);
+  ASSERT_TRUE(batched.setParams(3, {0.03, 0.15, 1.0, false}));  // a disabled pair is skipped
+  ASSERT_TRUE(single.setParams(3, {0.03, 0.15, 1.0, false}));
+  kinematics::KinematicsData kin(d.model);
+  std::mt19937 rng(9);
+  for (int trial = 0; trial < 100; ++trial) {
+    Eigen::VectorXd q(d.model.nq);
+    for (int i = 0; i < d.model.nq; ++i) q[i] = std::uniform_real_distribution<double>(d.model.q_lower[i], d.model.q_upper[i])(rng);
+    kinematics::forwardKinematics(d.model, kin, q);
+    batched.update(kin);
+    single.update(kin);
+    batched.evaluateAll();
+    for (int k = 0; k < single.pairCount(); ++k)
+      if (single.isLive(k)) single.evaluate(k);
+    EXPECT_EQ(batched.tickCounters().evaluated, single.tickCounters().evaluated);
+    EXPECT_EQ(batched.tickCounters().culled, single.tickCounters().culled);
+    EXPECT_EQ(batched.tickCounters().requests, single.tickCounters().requests);
+    for (int k = 0; k < single.pairCount(); ++k) {
+      const auto& a = batched.result(k);
+      const auto& b = single.result(k);
+      ASSERT_EQ(a.evaluated, b.evaluated) << k;
+      if (!b.evaluated) continue;
+      ASSERT_EQ(a.culled, b.culled) << k;
+      EXPECT_NEAR(a.distance, b.distance, 1e-15) << k;
+      if (b.culled) continue;
+      EXPECT_LT((a.p_WA - b.p_WA).norm(), 1e-15) << k;
+      EXPECT_LT((a.nhat_BA_W - b.nhat_BA_W).norm(), 1e-14) << k;
+    }
+  }
+  EXPECT_GT(batched.totalCounters().evaluated, 500u);
+  EXPECT_GT(batched.totalCounters().culled, 500u);
+}
+
 TEST(CollisionMatrix, ObjectsEnterAndLeaveWithoutNewPairs) {
   const Demo d;
   auto m = d.matrix();

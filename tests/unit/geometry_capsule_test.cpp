@@ -9,6 +9,7 @@
 #include <random>
 #include <vector>
 
+#include "capstack/geometry/capsule_batch.hpp"
 #include "capstack/geometry/capsule_distance.hpp"
 
 namespace cg = capstack::geometry;
@@ -272,4 +273,56 @@ TEST(CapsuleDistance, BatchVariantsMatchSingleCalls) {
     EXPECT_EQ(pout[k].distance,
               cg::closest_points_capsule_capsule(all[pairs[k].a], all[pairs[k].b]).distance);
   }
+}
+
+// The SIMD batch reproduces the scalar kernel: the same formulas in the same order in general
+// position, and the scalar kernel itself for points, near-parallel pairs and touching centre
+// lines (mixed into every block of four here, so each lane position meets them).
+TEST(CapsuleDistance, PreparedPairBatchMatchesScalarKernel) {
+  std::mt19937_64 rng(11);
+  std::vector<cg::PreparedSegment> segs;
+  std::vector<double> radii;
+  auto add = [&](const V3& p, const V3& q, double r) {
+    segs.push_back(cg::prepare_segment(p.data(), q.data()));
+    radii.push_back(r);
+    return static_cast<std::uint32_t>(segs.size() - 1);
+  };
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> idx;
+  for (int i = 0; i < 2000; ++i) {
+    const auto A = random_capsule(rng), B = random_capsule(rng);
+    const std::uint32_t a = add(A.p0, A.p1, A.radius);
+    switch (i % 7) {
+      case 1: idx.emplace_back(a, add(B.p0, B.p0, B.radius)); break;              // B is a point
+      case 3: idx.emplace_back(a, add(A.p0 + V3(0, 0, 0.3), A.p1 + V3(0, 0, 0.3) + 1e-5 * random_unit(rng), B.radius)); break;  // nearly parallel
+      case 5: idx.emplace_back(a, add(0.5 * (A.p0 + A.p1) - 0.2 * random_unit(rng).cross(A.p1 - A.p0), 0.5 * (A.p0 + A.p1), B.radius)); break;  // touching centre lines
+      default: idx.emplace_back(a, add(B.p0, B.p1, B.radius)); break;
+    }
+  }
+  std::vector<cg::SignedDistancePair> out(idx.size());
+  std::vector<V3> hints(idx.size());
+  std::vector<cg::PreparedPairRef> refs;
+  for (std::size_t k = 0; k < idx.size(); ++k) {
+    hints[k] = random_unit(rng);
+    refs.push_back({idx[k].first, idx[k].second, &out[k], k % 2 == 0 ? &hints[k] : nullptr});
+  }
+  refs.pop_back();  // a last block of three lanes
+  cg::closest_points_prepared_capsule_pairs(segs, radii, refs);
+  int general = 0;
+  for (std::size_t k = 0; k < refs.size(); ++k) {
+    const auto& A = segs[idx[k].first];
+    const auto& B = segs[idx[k].second];
+    const auto r = cg::closest_points_capsule_capsule(A, radii[idx[k].first], B, radii[idx[k].second],
+                                                      k % 2 == 0 ? hints[k] : V3::Zero());
+    const double tol = 1e-15 * (1.0 + std::abs(r.distance));
+    EXPECT_NEAR(out[k].distance, r.distance, tol) << k;
+    EXPECT_LT((out[k].p_WA - r.p_WA).norm(), 1e-15 * 4) << k;
+    EXPECT_LT((out[k].p_WB - r.p_WB).norm(), 1e-15 * 4) << k;
+    EXPECT_LT((out[k].nhat_BA_W - r.nhat_BA_W).norm(), 1e-14) << k;
+    EXPECT_EQ(out[k].normal_well_defined, r.normal_well_defined) << k;
+    EXPECT_NEAR(out[k].s, r.s, 1e-15) << k;
+    EXPECT_NEAR(out[k].t, r.t, 1e-15) << k;
+    general += k % 7 == 0 || k % 7 == 2 || k % 7 == 4 || k % 7 == 6;
+  }
+  EXPECT_GT(general, 1000);
+  EXPECT_EQ(out.back().distance, 0.0);  // the pair left out was not written
 }

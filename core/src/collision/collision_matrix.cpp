@@ -83,6 +83,9 @@ CollisionMatrix::CollisionMatrix(const model::RobotModel& model, CollisionSetup 
   p1_W_.resize(capsules_.size());
   centre_W_.resize(capsules_.size());
   segment_W_.resize(capsules_.size());
+  radius_.resize(capsules_.size());
+  for (std::size_t c = 0; c < capsules_.size(); ++c) radius_[c] = capsules_[c].radius;
+  batch_.reserve(static_cast<std::size_t>(self_pairs_));
   bound_radius_.resize(capsules_.size());
   for (std::size_t c = 0; c < capsules_.size(); ++c)
     bound_radius_[c] = 0.5 * (capsules_[c].b_L - capsules_[c].a_L).norm() + capsules_[c].radius;
@@ -183,18 +186,16 @@ const PairResult& CollisionMatrix::evaluate(int pair) {
   return compute(k);
 }
 
-const PairResult& CollisionMatrix::compute(std::size_t k) {
+bool CollisionMatrix::cull(std::size_t k, PairResult& r) {
   stamp_[k] = tick_;
-  PairResult& r = results_[k];
+  r.evaluated = true;
   const Pair& p = pairs_[k];
   const std::size_t a = static_cast<std::size_t>(p.a);
-  const Eigen::Vector3d hint = has_normal_[k] != 0 ? r.nhat_BA_W : Eigen::Vector3d::Zero();
   const Eigen::Vector3d& centre_B = p.isObjectPair() ? objects_[static_cast<std::size_t>(p.object)].X_WO.translation()
                                                      : centre_W_[static_cast<std::size_t>(p.b)];
   const double bound_B = p.isObjectPair() ? object_bound_radius_[static_cast<std::size_t>(p.object)]
                                           : bound_radius_[static_cast<std::size_t>(p.b)];
-  r.evaluated = true;
-  // Cull on squared distances: the square root is only needed for pairs that are culled.
+  // Squared distances: the square root is only needed for pairs that are culled.
   const double reach = params_[k].d_i + bound_radius_[a] + bound_B;
   const double centre_distance2 = (centre_W_[a] - centre_B).squaredNorm();
   if (reach < 0.0 || centre_distance2 > reach * reach) {
@@ -202,20 +203,29 @@ const PairResult& CollisionMatrix::compute(std::size_t k) {
     r.distance = std::sqrt(centre_distance2) - bound_radius_[a] - bound_B;
     ++tick_counters_.culled;
     ++total_counters_.culled;
-    return r;
+    return true;
   }
   r.culled = false;
   ++tick_counters_.evaluated;
   ++total_counters_.evaluated;
+  return false;
+}
+
+const PairResult& CollisionMatrix::compute(std::size_t k) {
+  PairResult& r = results_[k];
+  if (cull(k, r)) return r;
+  const Pair& p = pairs_[k];
+  const std::size_t a = static_cast<std::size_t>(p.a);
+  const Eigen::Vector3d hint = has_normal_[k] != 0 ? r.nhat_BA_W : Eigen::Vector3d::Zero();
   if (!p.isObjectPair()) {
     // The kernel writes straight into the cached result (the hint was copied out above).
     const std::size_t b = static_cast<std::size_t>(p.b);
     const geometry::PreparedSegment& A = segment_W_[a];
     const geometry::PreparedSegment& B = segment_W_[b];
-    geometry::detail::finish_capsule_pair(geometry::closest_points_segment_segment(A, B), A.p, A.d, capsules_[a].radius,
-                                          B.p, B.d, capsules_[b].radius, hint, r);
+    geometry::detail::finish_capsule_pair(geometry::closest_points_segment_segment(A, B), A.p, A.d, radius_[a], B.p,
+                                          B.d, radius_[b], hint, r);
   } else {
-    const geometry::CapsuleSegment A{p0_W_[a], p1_W_[a], capsules_[a].radius};
+    const geometry::CapsuleSegment A{p0_W_[a], p1_W_[a], radius_[a]};
     const Object& obj = objects_[static_cast<std::size_t>(p.object)];
     static_cast<geometry::SignedDistancePair&>(r) = shape_distance_.compute(A, obj.shape, obj.X_WO, geometry::ShapeDistanceMethod::kPreferAnalytic, hint);
   }
@@ -224,15 +234,23 @@ const PairResult& CollisionMatrix::compute(std::size_t k) {
 }
 
 void CollisionMatrix::evaluateAll() {
-  // Self pairs first, in one pass without the per-request bookkeeping; then the pairs of the
-  // objects present.
+  // Self pairs: cull one by one, then the survivors through the batched kernel.
   const std::size_t self = static_cast<std::size_t>(self_pairs_);
   std::uint64_t requests = 0;
+  batch_.clear();
   for (std::size_t k = 0; k < self; ++k) {
     if (!params_[k].enabled) continue;
     ++requests;
-    if (stamp_[k] != tick_) compute(k);
+    if (stamp_[k] == tick_) continue;
+    PairResult& r = results_[k];
+    if (cull(k, r)) continue;
+    const Pair& p = pairs_[k];
+    batch_.push_back({static_cast<std::uint32_t>(p.a), static_cast<std::uint32_t>(p.b), &r,
+                      has_normal_[k] != 0 ? &r.nhat_BA_W : nullptr});
+    has_normal_[k] = 1;
   }
+  geometry::closest_points_prepared_capsule_pairs(segment_W_, radius_, batch_);
+  // Object pairs of the objects present.
   const std::size_t nc = capsules_.size();
   for (std::size_t o = 0; o < objects_.size(); ++o) {
     if (!objects_[o].active) continue;

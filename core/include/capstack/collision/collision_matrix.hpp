@@ -9,6 +9,7 @@
 
 #include "capstack/collision/link_capsules.hpp"
 #include "capstack/collision/srdf.hpp"
+#include "capstack/geometry/capsule_batch.hpp"
 #include "capstack/geometry/capsule_distance.hpp"
 #include "capstack/geometry/shape_distance.hpp"
 #include "capstack/geometry/shapes.hpp"
@@ -101,7 +102,8 @@ class CollisionMatrix {
   // The pair's closest points, computed at most once per tick; culled when the bounding spheres
   // are farther apart than d_i. Precondition: update() ran this tick, 0 ≤ pair < pairCount().
   const PairResult& evaluate(int pair);
-  // Evaluate every live pair (the batched path, e.g. for monitoring).
+  // Evaluate every live pair: the batched path (self pairs four at a time across SIMD lanes),
+  // e.g. for monitoring. Same results and counters as evaluate() on each live pair.
   void evaluateAll();
   // The pair's result without computing; `evaluated` is false when it was not asked for this tick.
   const PairResult& result(int pair) const { return results_[static_cast<std::size_t>(pair)]; }
@@ -124,9 +126,14 @@ class CollisionMatrix {
   std::vector<std::uint64_t> stamp_;     // tick at which each pair was last evaluated
   std::vector<std::uint8_t> has_normal_; // the stored normal can serve as the next hint
   const PairResult& compute(std::size_t pair);  // evaluate() after the cache check
+  // Marks the pair evaluated at this tick; true (and a lower bound in r.distance) when its
+  // bounding spheres are farther apart than d_i.
+  bool cull(std::size_t pair, PairResult& r);
 
   std::vector<Eigen::Vector3d> p0_W_, p1_W_, centre_W_;
   std::vector<geometry::PreparedSegment> segment_W_;  // p0_W_, p1_W_ prepared for the kernel
+  std::vector<double> radius_;                         // capsule radii, contiguous for the batch
+  std::vector<geometry::PreparedPairRef> batch_;       // evaluateAll's self pairs (reserved)
   std::vector<double> bound_radius_;  // bounding sphere of each capsule
   std::vector<double> object_bound_radius_;
   geometry::CapsuleShapeDistance shape_distance_;
