@@ -20,12 +20,15 @@ add_executable(capstack-server
   src/foxglove/channels.cpp
   src/foxglove/client_publish.cpp
   src/foxglove/encoder.cpp
-  src/foxglove/session.cpp)
+  src/foxglove/session.cpp
+  src/loop/marker_objects.cpp
+  src/perception/marker_worker.cpp
+  src/perception/camera_capture.cpp)
 # GCC's middle end reports -Wnull-dereference inside inlined Asio code, where system-header
 # suppression does not reach; our own code keeps the warning through the other TUs.
 set_source_files_properties(src/main.cpp src/net/hub.cpp src/net/listener.cpp src/net/http_session.cpp
   src/net/websocket_session.cpp src/foxglove/session.cpp bench/server_bench.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)
-target_link_libraries(capstack-server PRIVATE capstack_server_protocol capstack_core capstack_warnings Boost::headers Threads::Threads)
+target_link_libraries(capstack-server PRIVATE capstack_server_protocol capstack_core capstack_perception capstack_warnings Boost::headers Threads::Threads)
 target_compile_definitions(capstack-server PRIVATE CAPSTACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}" BOOST_BEAST_USE_STD_STRING_VIEW)
 
 if(CAPSTACK_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/server_bench.cpp)

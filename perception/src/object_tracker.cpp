@@ -16,11 +16,13 @@ TrackerConfig parseTrackerConfig(const nlohmann::json& j, const std::string& whe
   c.stale_after = scenario::numberOr(j, "stale_after", c.stale_after, where);
   c.keep_stale = scenario::boolOr(j, "keep_stale", c.keep_stale, where);
   c.reset_after = scenario::numberOr(j, "reset_after", c.reset_after, where);
+  c.predict = scenario::numberOr(j, "predict", c.predict, where);
   if (!(c.alpha > 0.0 && c.alpha <= 1.0)) throw std::invalid_argument(where + ".alpha: must be in (0, 1]");
   if (!(c.beta >= 0.0 && c.beta < 1.0)) throw std::invalid_argument(where + ".beta: must be in [0, 1)");
   if (!(c.max_speed >= 0.0)) throw std::invalid_argument(where + ".max_speed: must be >= 0");
   if (!(c.stale_after > 0.0)) throw std::invalid_argument(where + ".stale_after: must be > 0");
   if (!(c.reset_after > 0.0)) throw std::invalid_argument(where + ".reset_after: must be > 0");
+  if (!(c.predict >= 0.0 && c.predict <= c.stale_after)) throw std::invalid_argument(where + ".predict: must be in [0, stale_after]");
   return c;
 }
 

@@ -4,6 +4,10 @@
 #include "loop/control_loop.hpp"
 #include "net/hub.hpp"
 #include "net/listener.hpp"
+#include "perception/camera_capture.hpp"
+#include "perception/marker_worker.hpp"
+
+#include "capstack/perception/perception_config.hpp"
 
 #include "capstack/scenario/scenario.hpp"
 
@@ -66,15 +70,38 @@ int main(int argc, char** argv) {
                 options.token.empty() ? "not required" : "required");
     ControlLoop loop(scenario, std::move(controller), std::move(robot), lo, metrics);
 
+    // Marker perception: cameras and the object map from the scenario (docs/markers.md).
+    const perception::PerceptionConfig perception = perception::loadPerceptionConfig(options.scenario, scenario.model);
+    loop.setPerception(&perception);
+    std::unique_ptr<MarkerWorker> markers;
+    std::unique_ptr<CameraCapture> capture;
+    if (!perception.empty()) {
+      markers = std::make_unique<MarkerWorker>(perception, loop, metrics);
+      for (const auto& c : perception.cameras)
+        std::printf("  camera '%s': %dx%d, f = %.0f px, %s\n", c.name.c_str(), c.width, c.height, c.K.fx,
+                    c.link.empty() ? "fixed in the world" : ("on link " + c.link).c_str());
+      std::printf("  object map: %zu objects, tag family %s\n", perception.objects.size(), perception.detector.family.c_str());
+      if (!options.camera_source.empty()) {
+        const std::string name = options.camera_name.empty() ? perception.cameras.front().name : options.camera_name;
+        if (!perception.camera(name)) throw std::invalid_argument("--camera-name: no camera '" + name + "' in the scenario");
+        capture = std::make_unique<CameraCapture>(options.camera_source, name, *markers);
+      }
+    } else if (!options.camera_source.empty()) {
+      throw std::invalid_argument("--camera: the scenario has no perception.cameras");
+    }
+
     // The hub outlives the io_context: destroying the context destroys pending handlers, which
     // may hold the last reference to a session, whose destructor unregisters from the hub.
     Hub hub(loop, metrics, options);
+    hub.setMarkers(markers.get());
     net::io_context ioc(options.io_threads);
     const auto address = net::ip::make_address(options.bind);
     auto listener = std::make_shared<Listener>(ioc, net::ip::tcp::endpoint(address, options.port), hub);
     const auto endpoint = listener->endpoint();
 
     loop.start();
+    if (markers) markers->start();
+    if (capture) capture->start();
     hub.startPublisher();
     listener->run();
     std::printf("  web root: %s\n", options.web_root.c_str());
@@ -109,6 +136,8 @@ int main(int argc, char** argv) {
     ioc.run();
     for (auto& t : threads) t.join();
     hub.stopPublisher();
+    if (capture) capture->stop();
+    if (markers) markers->stop();
     loop.stop();
     std::printf("capstack-server: stopped after %llu ticks, %llu overruns\n",
                 static_cast<unsigned long long>(metrics.ticks.load()), static_cast<unsigned long long>(metrics.overruns.load()));

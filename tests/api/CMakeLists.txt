@@ -22,3 +22,12 @@ foreach(group Links ObjectSlot)
   set_tests_properties(api.${group} PROPERTIES TIMEOUT 180
     ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endforeach()
+
+# Marker perception end to end (tests/api/test_markers.py): frames rendered by capstack-tag-sequence.
+foreach(group Markers MarkersToken)
+  add_test(NAME api.${group}
+    COMMAND ${CAPSTACK_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_markers.py ${group}Test
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(api.${group} PROPERTIES TIMEOUT 300
+    ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_TAG_SEQUENCE=$<TARGET_FILE:capstack-tag-sequence>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endforeach()

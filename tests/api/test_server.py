@@ -352,9 +352,9 @@ class CommandsTest(ServerTest):
             for q, h in zip(s["q"], model["home"]):
                 self.assertAlmostEqual(q, h, delta=0.02)
             self.assertEqual((await c.call({"type": "skeleton_frame", "id": 6}))["code"], "not_supported")
-            await c.send(b"\x89PNG binary")
+            await c.send(b"\x89PNG binary")  # not [uint32 header length][header][image] (tests/api/test_markers.py)
             e = await c.next(lambda m: m.get("type") == "error")
-            self.assertEqual(e["code"], "binary_not_supported")
+            self.assertEqual(e["code"], "invalid_message")
             await c.close()
         self.run_async(body())
 

@@ -9,6 +9,7 @@ import { Plot } from './plot.js';
 import { SERIES } from './colors.js';
 import { SensorsPanel } from './sensors.js';
 import { PerfMeter } from './perf.js';
+import { CameraView } from './camera_view.js';
 
 const $ = (id) => document.getElementById(id);
 const TELEOP_PERIOD = 40; // ms between set_targets while dragging (25 Hz)
@@ -45,6 +46,7 @@ class App {
     this.stackPanel = new StackPanel($('stack'), this);
     this.matrix = new MatrixView($('matrix'));
     this.sensors = new SensorsPanel(this.view);
+    this.cameraView = new CameraView();
     this.plots = {
       dist: new Plot($('plot-dist'), { title: 'Pair distance', unit: ' cm', scale: 100, digits: 1, min: 0, empty: 'select pairs in the collision matrix' }),
       err: new Plot($('plot-err'), { title: 'Task error', log: true, unit: '' }),
@@ -186,6 +188,7 @@ class App {
     }
     this.matrix.update(s);
     this.sensors.onState(s);
+    this.cameraView.onState(s);
   }
 
   onEvent(ev) {

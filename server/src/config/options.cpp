@@ -68,6 +68,12 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
     if (!(v >= 0 && v <= 99) || v != std::floor(v)) throw std::invalid_argument(what + ": must be an integer in [0, 99]");
     o.realtime_priority = static_cast<int>(v);
   }
+  else if (key == "max-image-bytes") {
+    const double v = positive(what, parseNumber(what, value), 256.0 * 1024 * 1024);
+    if (v < 1024) throw std::invalid_argument(what + ": must be at least 1024");
+    o.max_image_bytes = static_cast<std::size_t>(v);
+  } else if (key == "camera") o.camera_source = value;
+  else if (key == "camera-name") o.camera_name = value;
   else throw std::invalid_argument("unknown option --" + key + " (see --help)");
 }
 
@@ -113,6 +119,7 @@ std::string usage(const char* argv0) {
          "       [--token TOKEN] [--allow-origin ORIGIN]... [--web-root DIR] [--max-message-bytes N]\n"
          "       [--lease-timeout S] [--max-commands-per-second N] [--max-queued-messages N] [--io-threads N]\n"
          "       [--spin-us N] [--realtime-priority P]\n"
+         "       [--max-image-bytes N] [--camera DEVICE|FILE] [--camera-name NAME]\n"
          "Flags also accept --flag=value. See docs/server.md.\n";
 }
 

@@ -122,13 +122,22 @@ void ControlLoop::stop() {
 bool ControlLoop::submit(std::uint64_t session, protocol::Message message) {
   std::lock_guard lock(queue_mutex_);
   if (queue_.size() >= options_.queue_capacity) return false;
-  queue_.push_back({session, std::move(message)});
+  queue_.push_back({session, std::move(message), nullptr});
+  return true;
+}
+
+bool ControlLoop::submitMarkers(std::shared_ptr<const MarkerFrame> frame) {
+  std::lock_guard lock(queue_mutex_);
+  if (queue_.size() >= options_.queue_capacity) return false;
+  Incoming in;
+  in.markers = std::move(frame);
+  queue_.push_back(std::move(in));
   return true;
 }
 
 void ControlLoop::sessionClosed(std::uint64_t session) {
   std::lock_guard lock(queue_mutex_);
-  queue_.push_back({session, std::nullopt});  // always accepted: losing it would keep a dead operator
+  queue_.push_back({session, std::nullopt, nullptr});  // always accepted: losing it would keep a dead operator
 }
 
 void ControlLoop::takeOutbox(std::vector<Outgoing>& into) {
@@ -252,6 +261,7 @@ void ControlLoop::run() {
     applyCommands(woke);
     checkLease(woke);
     checkObjects(woke);
+    checkTracked(woke);
     if (robot_->read(q_measured_)) controller_->setConfiguration(q_measured_);
     controller_->setHold(estop_ || watchdog_hold_);
     const auto& report = controller_->tick(period_);
@@ -309,7 +319,9 @@ void ControlLoop::applyCommands(Clock::time_point now) {
     draining_.swap(queue_);
   }
   for (Incoming& in : draining_) {
-    if (in.message) {
+    if (in.markers) {
+      applyMarkers(*in.markers, now);
+    } else if (in.message) {
       apply(in.session, *in.message, now);
     } else if (in.session == operator_) {
       operator_ = 0;
@@ -318,6 +330,7 @@ void ControlLoop::applyCommands(Clock::time_point now) {
     }
   }
   draining_.clear();
+  operator_shared_.store(operator_, std::memory_order_release);
 }
 
 void ControlLoop::apply(std::uint64_t session, const protocol::Message& m, Clock::time_point now) {
@@ -682,6 +695,8 @@ void ControlLoop::fillSnapshot(Snapshot& s, double jitter) {
     const auto it = object_meta_.find(o.name);
     os.stale = it != object_meta_.end() && it->second.stale;
   }
+  s.cameras = cameras_;  // equal sizes and reserved strings: element-wise, no allocation
+  s.tracked = tracked_;
 
   std::size_t ti = 0;
   for (std::size_t li = 0; li < s.levels.size(); ++li) {

@@ -5,11 +5,14 @@
 // published documents.
 
 #include "loop/robot.hpp"
+#include "perception/marker_frame.hpp"
 #include "protocol/command.hpp"
 #include "state/metrics.hpp"
 #include "state/snapshot.hpp"
 
 #include "capstack/controller/controller.hpp"
+#include "capstack/perception/object_tracker.hpp"
+#include "capstack/perception/perception_config.hpp"
 #include "capstack/scenario/scenario.hpp"
 
 #include <atomic>
@@ -65,6 +68,12 @@ class ControlLoop {
   // Network side. False when the queue is full (the caller answers "busy").
   bool submit(std::uint64_t session, protocol::Message message);
   void sessionClosed(std::uint64_t session);
+  // Marker perception (docs/markers.md). setPerception before start(); the config outlives the
+  // loop. submitMarkers: from the marker worker; false when the queue is full.
+  void setPerception(const perception::PerceptionConfig* config);
+  bool submitMarkers(std::shared_ptr<const MarkerFrame> frame);
+  // The operator's session (0: none), readable from any thread.
+  std::uint64_t operatorSession() const { return operator_shared_.load(std::memory_order_acquire); }
 
   // Publisher side. wakeups() changes whenever a state frame is due or the outbox has messages.
   SnapshotBuffer& snapshots() { return snapshots_; }
@@ -84,7 +93,8 @@ class ControlLoop {
  private:
   struct Incoming {
     std::uint64_t session = 0;
-    std::optional<protocol::Message> message;  // nullopt: the session closed
+    std::optional<protocol::Message> message;  // nullopt (and no markers): the session closed
+    std::shared_ptr<const MarkerFrame> markers;
   };
   struct ObjectMeta {
     Clock::time_point updated;
@@ -101,6 +111,8 @@ class ControlLoop {
   nlohmann::json execute(std::uint64_t session, const protocol::Command& c, Clock::time_point now);
   void checkLease(Clock::time_point now);
   void checkObjects(Clock::time_point now);
+  void applyMarkers(const MarkerFrame& frame, Clock::time_point now);
+  void checkTracked(Clock::time_point now);
   void lapse(const char* reason);
   void renew(Clock::time_point now);
   void holdTargets();
@@ -146,6 +158,14 @@ class ControlLoop {
   bool lapsed_ = false, watchdog_hold_ = false, estop_ = false;
   std::map<std::string, ObjectMeta> object_meta_;
   double time_ = 0.0;
+  std::atomic<std::uint64_t> operator_shared_{0};
+
+  // Marker perception, control thread.
+  const perception::PerceptionConfig* perception_ = nullptr;
+  std::optional<perception::ObjectTracker> tracker_;
+  std::vector<CameraSnap> cameras_;
+  std::vector<TrackedSnap> tracked_;
+  std::vector<std::string> became_stale_;
 };
 
 }  // namespace capstack::server

@@ -2,12 +2,17 @@
 
 #include "foxglove/session.hpp"
 #include "net/static_files.hpp"
+#include "perception/marker_worker.hpp"
 #include "net/websocket_session.hpp"
 
 #include <boost/asio/dispatch.hpp>
 #include <boost/beast/websocket.hpp>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <optional>
 
 namespace capstack::server {
 
@@ -19,6 +24,8 @@ using tcp = net::ip::tcp;
 using Request = http::request<http::string_body>;
 
 namespace {
+
+constexpr std::uint64_t kBodyLimit = 64 * 1024;  // any request but a camera image post
 
 constexpr std::string_view kFallbackIndex = R"(<!doctype html>
 <html><head><meta charset="utf-8"><title>capstack</title></head>
@@ -53,9 +60,22 @@ void HttpSession::run() { net::dispatch(stream_.get_executor(), beast::bind_fron
 
 void HttpSession::doRead() {
   parser_.emplace();
-  parser_->body_limit(64 * 1024);
+  // Beast checks Content-Length against the limit while parsing the header: allow an image here
+  // and narrow it down in onHeader for everything that is not an image post.
+  parser_->body_limit(std::max<std::uint64_t>(kBodyLimit, hub_.options().max_image_bytes));
   parser_->header_limit(16 * 1024);
   stream_.expires_after(std::chrono::seconds(30));
+  // The header first: a camera image post may have a larger body than other requests.
+  http::async_read_header(stream_, buffer_, *parser_, beast::bind_front_handler(&HttpSession::onHeader, shared_from_this()));
+}
+
+void HttpSession::onHeader(beast::error_code ec, std::size_t bytes) {
+  if (ec) return onRead(ec, bytes);
+  const auto& req = parser_->get();
+  if (req.method() != http::verb::post || pathOf(req.target()).rfind("/api/cameras/", 0) != 0) {
+    if (const auto length = parser_->content_length(); length && *length > kBodyLimit) return onRead(http::error::body_limit, bytes);
+    parser_->body_limit(kBodyLimit);
+  }
   http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&HttpSession::onRead, shared_from_this()));
 }
 
@@ -102,6 +122,8 @@ void HttpSession::onRead(beast::error_code ec, std::size_t /*bytes*/) {
 }
 
 void HttpSession::handle(Request& req) {
+  if (const std::string_view p = pathOf(req.target()); p == "/api/cameras" || p.rfind("/api/cameras/", 0) == 0)
+    return handleCamera(req, p);
   if (req.method() != http::verb::get && req.method() != http::verb::head) {
     auto res = textResponse(req, http::status::method_not_allowed, "text/plain", "only GET and HEAD\n");
     res.set(http::field::allow, "GET, HEAD");
@@ -154,6 +176,77 @@ void HttpSession::handle(Request& req) {
   res.content_length(size);
   res.keep_alive(req.keep_alive());
   send(std::move(res));
+}
+
+void HttpSession::handleCamera(Request& req, std::string_view path) {
+  using nlohmann::json;
+  auto answer = [&](http::status status, const json& body) {
+    return send(textResponse(req, status, "application/json", body.dump(-1, ' ', false, json::error_handler_t::replace) + "\n"));
+  };
+  auto fail = [&](http::status status, const std::string& code, const std::string& message) {
+    if (req.method() == http::verb::post) hub_.metrics().commands_rejected.fetch_add(1, std::memory_order_relaxed);
+    return answer(status, {{"error", code}, {"message", message}});
+  };
+  MarkerWorker* markers = hub_.markers();
+  if (path == "/api/cameras") {
+    if (req.method() != http::verb::get && req.method() != http::verb::head)
+      return fail(http::status::method_not_allowed, "method_not_allowed", "GET /api/cameras");
+    json cams = json::array();
+    if (markers)
+      for (const auto& c : markers->config().cameras)
+        cams.push_back({{"name", c.name}, {"width", c.width}, {"height", c.height},
+                        {"intrinsics", {{"fx", c.K.fx}, {"fy", c.K.fy}, {"cx", c.K.cx}, {"cy", c.K.cy}}},
+                        {"distortion", c.distortion}, {"link", c.link.empty() ? json(nullptr) : json(c.link)}});
+    return answer(http::status::ok, {{"cameras", cams}});
+  }
+  // /api/cameras/<camera>/image
+  std::string_view rest = path.substr(std::string_view("/api/cameras/").size());
+  const auto slash = rest.find('/');
+  if (slash == std::string_view::npos || slash == 0 || rest.substr(slash) != "/image")
+    return fail(http::status::not_found, "not_found", "camera endpoints: /api/cameras, /api/cameras/<camera>/image");
+  const std::string camera(rest.substr(0, slash));
+  if (!markers) return fail(http::status::not_found, "not_supported", "the scenario has no cameras (perception.cameras)");
+  if (req.method() == http::verb::get || req.method() == http::verb::head) {
+    const auto image = markers->latestImage(camera);
+    if (!image) return fail(http::status::not_found, "no_image", "no image from camera '" + camera + "' yet");
+    http::response<http::string_body> res{http::status::ok, req.version()};
+    res.set(http::field::server, "capstack-server");
+    res.set(http::field::content_type, image->content_type);
+    res.set(http::field::cache_control, "no-store");
+    res.set("X-Frame", std::to_string(image->seq));
+    res.keep_alive(req.keep_alive());
+    res.body() = *image->bytes;
+    res.prepare_payload();
+    if (req.method() == http::verb::head) res.body().clear();
+    return send(std::move(res));
+  }
+  if (req.method() != http::verb::post)
+    return fail(http::status::method_not_allowed, "method_not_allowed", "GET or POST /api/cameras/<camera>/image");
+  if (!originAllowed(req)) return fail(http::status::forbidden, "origin_not_allowed", "origin not allowed");
+  if (const std::string& token = hub_.options().token; !token.empty()) {
+    const auto auth = req[http::field::authorization];
+    if (auth != "Bearer " + token) return fail(http::status::unauthorized, "bad_token", "Authorization: Bearer <operator token> required");
+  }
+  const auto type = req[http::field::content_type];
+  if (!type.empty() && type.rfind("image/png", 0) != 0 && type.rfind("image/jpeg", 0) != 0 &&
+      type.rfind("application/octet-stream", 0) != 0)
+    return fail(http::status::unsupported_media_type, "invalid_image", "Content-Type must be image/png or image/jpeg");
+  std::optional<double> stamp;
+  if (const auto t = req["X-Capture-Time"]; !t.empty()) {
+    char* end = nullptr;
+    const std::string text(t);
+    const double v = std::strtod(text.c_str(), &end);
+    if (end != text.c_str() + text.size() || !std::isfinite(v) || v < 0.0)
+      return fail(http::status::bad_request, "invalid_field", "X-Capture-Time: expected Unix seconds");
+    stamp = v;
+  }
+  auto bytes = std::make_shared<const std::string>(std::move(req.body()));
+  const std::size_t size = bytes->size();
+  std::string message;
+  if (const std::string code = markers->offerEncoded(camera, std::move(bytes), stamp, message); !code.empty())
+    return fail(code == "unknown_camera" ? http::status::not_found : http::status::bad_request, code, message);
+  hub_.metrics().commands_accepted.fetch_add(1, std::memory_order_relaxed);
+  return answer(http::status::accepted, {{"camera", camera}, {"bytes", size}});
 }
 
 template <class Body>

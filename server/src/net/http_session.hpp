@@ -1,7 +1,8 @@
 #pragma once
 // One HTTP connection: answers GET requests (dashboard files, /api/*, /healthz, /metrics) and
-// hands a WebSocket upgrade on /ws, after checking the Origin, to a FoxgloveSession when the
-// client asks for a Foxglove subprotocol, else to a (native) WebSocketSession.
+// camera image posts (POST /api/cameras/<camera>/image), and hands a WebSocket upgrade on /ws,
+// after checking the Origin, to a FoxgloveSession when the client asks for a Foxglove
+// subprotocol, else to a (native) WebSocketSession.
 
 #include "net/hub.hpp"
 
@@ -21,12 +22,15 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
 
  private:
   void doRead();
+  void onHeader(boost::beast::error_code ec, std::size_t bytes);
   void onRead(boost::beast::error_code ec, std::size_t bytes);
   void onWrite(bool close, boost::beast::error_code ec, std::size_t bytes);
   void doClose();
   template <class Body>
   void send(boost::beast::http::response<Body>&& res);
   void handle(boost::beast::http::request<boost::beast::http::string_body>& req);
+  // /api/cameras[/<camera>/image]: POST an image, GET the last one (docs/protocol.md).
+  void handleCamera(boost::beast::http::request<boost::beast::http::string_body>& req, std::string_view path);
   bool originAllowed(const boost::beast::http::request<boost::beast::http::string_body>& req) const;
 
   boost::beast::tcp_stream stream_;

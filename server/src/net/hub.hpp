@@ -23,6 +23,7 @@ class Encoder;
 namespace capstack::server {
 
 class Session;
+class MarkerWorker;
 
 class Hub {
  public:
@@ -43,6 +44,9 @@ class Hub {
   ControlLoop& loop() { return loop_; }
   Metrics& metrics() { return metrics_; }
   const ServerOptions& options() const { return options_; }
+  // Camera images go here; null when the scenario has no perception.
+  void setMarkers(MarkerWorker* worker) { markers_ = worker; }
+  MarkerWorker* markers() const { return markers_; }
 
  private:
   void publish();
@@ -59,6 +63,7 @@ class Hub {
   std::unique_ptr<foxglove::Encoder> foxglove_;  // publisher thread only
   std::thread publisher_;
   std::atomic<bool> stop_{false}, shutting_down_{false};
+  MarkerWorker* markers_ = nullptr;
 };
 
 }  // namespace capstack::server

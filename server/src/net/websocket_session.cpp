@@ -1,9 +1,14 @@
 #include "net/websocket_session.hpp"
 
+#include "perception/marker_worker.hpp"
 #include "protocol/command.hpp"
 
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/post.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <optional>
 
 namespace capstack::server {
 
@@ -65,15 +70,29 @@ void WebSocketSession::onAccept(beast::error_code ec) {
 }
 
 void WebSocketSession::doRead() {
+  // The operator may send camera images (binary frames), which may be larger than the text hard
+  // limit; for text frames onRead keeps that limit itself.
+  const std::size_t text_max = 16 * hub_.options().max_message_bytes;
+  ws_.read_message_max(hub_.loop().operatorSession() == id_ ? std::max(text_max, hub_.options().max_image_bytes + 4096 + 4)
+                                                            : text_max);
   ws_.async_read(buffer_, beast::bind_front_handler(&WebSocketSession::onRead, shared_from_this()));
 }
 
 void WebSocketSession::onRead(beast::error_code ec, std::size_t bytes) {
   if (ec) return;  // closed, too big (Beast sent 1009), or reset: the session ends
+  if (ws_.got_text() && bytes > 16 * hub_.options().max_message_bytes) {
+    // Beyond the text hard limit (possible only while the operator's image limit is in force).
+    buffer_.consume(buffer_.size());
+    if (!closing_) {
+      closing_ = true;
+      ws_.async_close(websocket::close_reason(websocket::close_code::too_big, "message too big"),
+                      [self = shared_from_this()](beast::error_code) {});
+    }
+    return;
+  }
   if (!ws_.got_text()) {
-    reply({{"type", "error"}, {"id", nullptr}, {"command", ""}, {"code", "binary_not_supported"},
-           {"message", "binary frames (camera images) are not supported yet"}});
-    hub_.metrics().commands_rejected.fetch_add(1, std::memory_order_relaxed);
+    const auto data = buffer_.cdata();
+    handleImage(std::string_view(static_cast<const char*>(data.data()), data.size()));
   } else if (bytes > hub_.options().max_message_bytes) {
     reply({{"type", "error"}, {"id", nullptr}, {"command", ""}, {"code", "message_too_large"},
            {"message", "message of " + std::to_string(bytes) + " bytes exceeds the limit of " +
@@ -130,6 +149,61 @@ void WebSocketSession::handle(std::string_view text) {
   const json id = m.id;
   const std::string type = m.type;
   if (!hub_.loop().submit(id_, std::move(m))) error(id, type, "busy", "the control loop's command queue is full");
+}
+
+// A camera image: [uint32 LE header length N][N bytes of JSON header][PNG or JPEG bytes]
+// (docs/protocol.md, "Camera images").
+void WebSocketSession::handleImage(std::string_view frame) {
+  auto error = [&](const json& id, const std::string& code, const std::string& message) {
+    hub_.metrics().commands_rejected.fetch_add(1, std::memory_order_relaxed);
+    reply({{"type", "error"}, {"id", id}, {"command", "image"}, {"code", code}, {"message", message}});
+  };
+  if (!takeToken()) {
+    error(nullptr, "rate_limited",
+          "more than " + std::to_string(static_cast<long long>(hub_.options().max_commands_per_second)) + " commands per second");
+    return;
+  }
+  constexpr std::size_t kMaxHeader = 4096;
+  if (frame.size() < 4) return error(nullptr, "invalid_message", "a binary frame is [uint32 LE header length][JSON header][image]");
+  const auto* b = reinterpret_cast<const unsigned char*>(frame.data());
+  const std::size_t n = std::size_t{b[0]} | std::size_t{b[1]} << 8 | std::size_t{b[2]} << 16 | std::size_t{b[3]} << 24;
+  if (n > kMaxHeader || n > frame.size() - 4)
+    return error(nullptr, "invalid_message", "binary frame: header length " + std::to_string(n) + " exceeds the frame or " +
+                                                 std::to_string(kMaxHeader) + " bytes");
+  const json header = json::parse(frame.substr(4, n), nullptr, false);
+  if (header.is_discarded() || !header.is_object()) return error(nullptr, "parse_error", "binary frame: the header is not a JSON object");
+  json id = nullptr;
+  if (const auto it = header.find("id"); it != header.end()) {
+    if (!it->is_string() && !it->is_number_integer()) return error(nullptr, "invalid_field", "id: expected a string or an integer");
+    id = *it;
+  }
+  const auto type = header.find("type");
+  if (type == header.end() || !type->is_string() || *type != "image")
+    return error(id, "unknown_type", "a binary frame's header needs \"type\": \"image\"");
+  const auto camera = header.find("camera");
+  if (camera == header.end() || !camera->is_string() || camera->get_ref<const std::string&>().empty() ||
+      camera->get_ref<const std::string&>().size() > 256)
+    return error(id, "invalid_field", "camera: expected the name of a scenario camera");
+  std::optional<double> stamp;
+  if (const auto it = header.find("stamp"); it != header.end() && !it->is_null()) {
+    if (!it->is_number() || !std::isfinite(it->get<double>()) || it->get<double>() < 0.0)
+      return error(id, "invalid_field", "stamp: expected the capture time in Unix seconds");
+    stamp = it->get<double>();
+  }
+  MarkerWorker* markers = hub_.markers();
+  if (!markers) return error(id, "not_supported", "the scenario has no cameras (perception.cameras)");
+  if (hub_.loop().operatorSession() != id_) return error(id, "not_operator", "'image' needs the operator role (take_operator first)");
+  const std::size_t size = frame.size() - 4 - n;
+  if (size > hub_.options().max_image_bytes)
+    return error(id, "message_too_large", "image of " + std::to_string(size) + " bytes exceeds the limit of " +
+                                              std::to_string(hub_.options().max_image_bytes));
+  auto bytes = std::make_shared<const std::string>(frame.substr(4 + n));
+  std::string message;
+  const std::string& name = camera->get_ref<const std::string&>();
+  if (const std::string code = markers->offerEncoded(name, std::move(bytes), stamp, message); !code.empty())
+    return error(id, code, message);
+  hub_.metrics().commands_accepted.fetch_add(1, std::memory_order_relaxed);
+  reply({{"type", "ack"}, {"id", id}, {"command", "image"}, {"camera", name}, {"bytes", size}});
 }
 
 void WebSocketSession::reply(const json& message) {

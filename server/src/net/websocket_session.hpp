@@ -48,6 +48,7 @@ class WebSocketSession : public Session, public std::enable_shared_from_this<Web
   void doRead();
   void onRead(beast::error_code ec, std::size_t bytes);
   void handle(std::string_view text);
+  void handleImage(std::string_view frame);
   void reply(const nlohmann::json& message);
   void enqueue(SharedText message);
   void doWrite();

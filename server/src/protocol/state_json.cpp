@@ -195,6 +195,82 @@ std::string stateFrame(const Snapshot& s, std::uint64_t seq, const std::vector<s
     w.close('}');
   }
   w.close(']');
+  if (!s.cameras.empty()) {
+    // Marker perception (docs/markers.md).
+    w.key("perception");
+    w.open('{');
+    w.key("cameras");
+    w.open('[');
+    for (const auto& c : s.cameras) {
+      w.open('{');
+      w.key("name"); w.string(c.name);
+      w.key("frames"); w.integer(c.frames);
+      w.key("stamp"); w.number(c.stamp);
+      w.key("width"); w.integer(static_cast<std::uint64_t>(c.width));
+      w.key("height"); w.integer(static_cast<std::uint64_t>(c.height));
+      w.key("detect_time"); w.number(c.detect_seconds);
+      w.key("error");
+      if (c.error.empty()) w.raw("null");
+      else w.string(c.error);
+      w.key("position"); w.vec3(c.position);
+      w.key("orientation"); w.quat(c.orientation);
+      w.key("tags");
+      w.open('[');
+      for (std::size_t k = 0; k < c.tag_count; ++k) {
+        const auto& t = c.tags[k];
+        w.open('{');
+        w.key("id"); w.integer(static_cast<std::uint64_t>(t.id));
+        w.key("object");
+        if (t.object.empty()) w.raw("null");
+        else w.string(t.object);
+        w.key("corners");
+        w.open('[');
+        for (std::size_t i = 0; i < 4; ++i) {
+          w.item();
+          w.raw("[");
+          w.number(t.corners[2 * i]);
+          w.raw(",");
+          w.number(t.corners[2 * i + 1]);
+          w.raw("]");
+        }
+        w.close(']');
+        w.key("margin"); w.number(t.margin);
+        if (t.has_pose) {
+          w.key("position"); w.vec3(t.position);
+          w.key("orientation"); w.quat(t.orientation);
+          w.key("error"); w.number(t.error);
+        }
+        w.close('}');
+      }
+      w.close(']');
+      w.close('}');
+    }
+    w.close(']');
+    w.key("objects");
+    w.open('[');
+    for (const auto& o : s.tracked) {
+      w.open('{');
+      w.key("name"); w.string(o.name);
+      w.key("tag"); w.integer(static_cast<std::uint64_t>(o.tag));
+      w.key("role"); w.string(o.role);
+      w.key("seen"); w.boolean(o.seen);
+      if (o.seen) {
+        w.key("camera"); w.string(o.camera);
+        w.key("position"); w.vec3(o.position);
+        w.key("orientation"); w.quat(o.orientation);
+        w.key("velocity"); w.vec3(o.velocity);
+        w.key("stale"); w.boolean(o.stale);
+        w.key("age"); w.number(s.time - o.last_seen);
+        w.key("observations"); w.integer(o.observations);
+      }
+      w.key("missing_task");
+      if (o.missing_task.empty()) w.raw("null");
+      else w.string(o.missing_task);
+      w.close('}');
+    }
+    w.close(']');
+    w.close('}');
+  }
   w.key("targets");
   w.open('{');
   for (const auto& t : s.tasks) {

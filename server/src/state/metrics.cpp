@@ -39,8 +39,12 @@ void Histogram<N>::render(std::string& out, const char* name, const char* help) 
        static_cast<unsigned long long>(cumulative));
 }
 
+constexpr std::array<double, 16> kDetectionBounds{1e-3, 2e-3, 3e-3, 5e-3, 7.5e-3, 1e-2, 1.5e-2, 2e-2,
+                                                  3e-2, 5e-2, 7.5e-2, 0.1, 0.15, 0.25, 0.5, 1.0};
+
 Metrics::Metrics()
-    : tick_seconds(kTimeBounds), solve_seconds(kTimeBounds), jitter_seconds(kTimeBounds), publish_seconds(kTimeBounds) {}
+    : tick_seconds(kTimeBounds), solve_seconds(kTimeBounds), jitter_seconds(kTimeBounds), publish_seconds(kTimeBounds),
+      detection_seconds(kDetectionBounds) {}
 
 std::string Metrics::render() const {
   std::string out;
@@ -81,6 +85,16 @@ std::string Metrics::render() const {
           foxglove_messages_dropped.load(std::memory_order_relaxed));
   counter(out, "capstack_foxglove_client_messages_total", "Messages Foxglove clients published on client channels.",
           foxglove_client_messages.load(std::memory_order_relaxed));
+  counter(out, "capstack_camera_frames_received_total", "Camera frames accepted for detection.",
+          camera_frames_received.load(std::memory_order_relaxed));
+  counter(out, "capstack_camera_frames_processed_total", "Camera frames run through detection.",
+          camera_frames_processed.load(std::memory_order_relaxed));
+  counter(out, "capstack_camera_frames_dropped_total", "Camera frames replaced by a newer one before detection.",
+          camera_frames_dropped.load(std::memory_order_relaxed));
+  counter(out, "capstack_camera_frames_rejected_total", "Camera frames refused (not an image, unknown camera, wrong size).",
+          camera_frames_rejected.load(std::memory_order_relaxed));
+  counter(out, "capstack_tags_detected_total", "AprilTags detected in camera frames.", tags_detected.load(std::memory_order_relaxed));
+  detection_seconds.render(out, "capstack_detection_seconds", "Decoding, tag detection and pose estimation of one camera frame.");
   return out;
 }
 

@@ -43,6 +43,12 @@ struct Metrics {
   std::atomic<std::uint64_t> foxglove_sessions_total{0}, foxglove_messages_sent{0}, foxglove_messages_dropped{0};
   std::atomic<std::uint64_t> foxglove_client_messages{0};
   std::atomic<std::uint64_t> measured_rate_mhz{0};  // ticks per second over the last second, ×1000
+  // Camera frames (docs/markers.md): received = accepted into a camera's slot; dropped = replaced
+  // by a newer frame before detection (or refused by a full control queue); rejected = not an
+  // image, unknown camera, undecodable or of the wrong size.
+  std::atomic<std::uint64_t> camera_frames_received{0}, camera_frames_processed{0}, camera_frames_dropped{0};
+  std::atomic<std::uint64_t> camera_frames_rejected{0}, tags_detected{0};
+  TimeHistogram detection_seconds;  // decode + detection + pose per frame
   double configured_rate = 0.0;
 
   std::string render() const;

@@ -7,6 +7,7 @@
 
 #include <Eigen/Geometry>
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <string>
@@ -29,6 +30,43 @@ struct ObjectSnap {
   Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
   int slot = 0;      // collision-model object slot (as set_object's ack)
   bool stale = false;
+};
+
+// Marker perception (docs/markers.md): the tags of each camera's last processed frame and every
+// marker-tracked object. Strings and vectors are reserved when the loop is set up.
+struct TagSnap {
+  int id = -1;
+  std::string object;  // "" when the tag is not in the object map
+  double margin = 0.0, error = 0.0;
+  bool has_pose = false;
+  std::array<double, 8> corners{};  // x0 y0 … x3 y3, AprilTag pixel convention
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  // the tag in the world
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+};
+
+struct CameraSnap {
+  std::string name;
+  std::uint64_t frames = 0;  // frames processed
+  double stamp = 0.0;        // capture time of the last one [Unix s]
+  int width = 0, height = 0;
+  double detect_seconds = 0.0;
+  std::string error;  // of the last frame, "" when it was fine
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  // camera pose in the world at the last frame
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+  std::vector<TagSnap> tags;  // sized to the capacity; the first tag_count are live
+  std::size_t tag_count = 0;
+};
+
+struct TrackedSnap {
+  std::string name, camera;
+  int tag = -1;
+  const char* role = "obstacle";
+  Eigen::Vector3d position = Eigen::Vector3d::Zero(), velocity = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+  bool stale = false, seen = false;
+  double last_seen = 0.0;  // control time of the last observation [s]
+  std::uint64_t observations = 0;
+  std::string missing_task;  // a target task named by the object map that is not on the stack
 };
 
 struct TaskSnap {
@@ -70,6 +108,8 @@ struct Snapshot {
   std::size_t object_count = 0;
   std::vector<LevelSnap> levels;
   std::vector<TaskSnap> tasks;
+  std::vector<CameraSnap> cameras;   // empty: the scenario has no perception
+  std::vector<TrackedSnap> tracked;  // one per object of the object map
 };
 
 // Single-producer single-consumer triple buffer: the loop always has a buffer to write, the

@@ -15,11 +15,12 @@ namespace capstack::perception {
 
 struct TrackerConfig {
   double alpha = 0.5;         // position / orientation gain per observation, (0, 1]; 1 = no smoothing
-  double beta = 0.1;          // velocity gain per observation, [0, 1)
+  double beta = 0.17;         // velocity gain per observation, [0, 1) (0.17 ≈ the steady-state optimum for alpha 0.5)
   double max_speed = 3.0;     // [m/s] velocity estimates are clamped to this
   double stale_after = 0.5;   // [s] without an observation
   bool keep_stale = true;     // stale obstacles stay in the collision matrix at their last pose
   double reset_after = 1.0;   // [s] a gap this long restarts the filter at the new observation
+  double predict = 0.2;       // [s] an obstacle moves on with its velocity this long after an observation
 };
 
 TrackerConfig parseTrackerConfig(const nlohmann::json& j, const std::string& where);

@@ -1,0 +1,212 @@
+// The control loop's side of marker perception (docs/markers.md): detections from the marker
+// worker arrive through the command queue; here, on the control thread, they are moved to the
+// world frame, filtered by the object tracker and fed to the object map's roles — obstacles into
+// the collision matrix (with their velocity), gaze and grasp targets into their tasks.
+#include "loop/control_loop.hpp"
+
+#include "capstack/tasks/frame_task.hpp"
+#include "capstack/tasks/gaze_task.hpp"
+
+#include <algorithm>
+
+namespace capstack::server {
+namespace {
+
+using nlohmann::json;
+namespace pc = perception;
+
+constexpr std::size_t kMaxTagsPerFrame = 32;
+
+double seconds(ControlLoop::Clock::time_point t) { return std::chrono::duration<double>(t.time_since_epoch()).count(); }
+
+double unixNow() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
+
+Eigen::Isometry3d pose(const Eigen::Vector3d& p, const Eigen::Quaterniond& q) {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.linear() = q.toRotationMatrix();
+  X.translation() = p;
+  return X;
+}
+
+}  // namespace
+
+void ControlLoop::setPerception(const pc::PerceptionConfig* config) {
+  perception_ = config && !config->empty() ? config : nullptr;
+  cameras_.clear();
+  tracked_.clear();
+  tracker_.reset();
+  if (perception_) {
+    tracker_.emplace(perception_->tracking);
+    for (const auto& c : perception_->cameras) {
+      CameraSnap cs;
+      cs.name = c.name;
+      cs.error.reserve(256);
+      cs.tags.resize(kMaxTagsPerFrame);
+      for (auto& t : cs.tags) t.object.reserve(64);
+      cameras_.push_back(std::move(cs));
+    }
+    for (const auto& o : perception_->objects) {
+      TrackedSnap ts;
+      ts.name = o.name;
+      ts.tag = o.tag;
+      ts.role = pc::roleName(o.role);
+      ts.camera.reserve(64);
+      ts.missing_task.reserve(64);
+      tracked_.push_back(std::move(ts));
+    }
+    became_stale_.reserve(perception_->objects.size());
+  }
+  snapshots_.forEach([&](Snapshot& s) { s.cameras = cameras_; s.tracked = tracked_; });
+}
+
+void ControlLoop::applyMarkers(const MarkerFrame& f, Clock::time_point now) {
+  if (!perception_) return;
+  std::size_t ci = 0;
+  while (ci < perception_->cameras.size() && perception_->cameras[ci].name != f.camera) ++ci;
+  if (ci == perception_->cameras.size()) return;  // the worker only processes configured cameras
+  const pc::CameraConfig& camera = perception_->cameras[ci];
+  CameraSnap& cs = cameras_[ci];
+  cs.frames = f.seq;
+  cs.stamp = f.stamp;
+  cs.width = f.width;
+  cs.height = f.height;
+  cs.detect_seconds = f.detect_seconds;
+  cs.tag_count = 0;
+  if (cs.error != f.error) {
+    cs.error = f.error;
+    if (!f.error.empty()) event({{"event", "camera_error"}, {"camera", f.camera}, {"message", f.error}});
+  }
+  if (!f.error.empty()) return;
+  // A link camera is where the link is now; for frames a few milliseconds old that is close enough.
+  const Eigen::Isometry3d X_WC = pc::cameraPose(camera, &controller_->kinematics());
+  cs.position = X_WC.translation();
+  cs.orientation = Eigen::Quaterniond(X_WC.linear());
+  auto& c = *controller_;
+  auto& cm = c.collisions();
+  auto& stack = c.stack();
+  // The frame shows the scene at its capture time: when the stamp is on this machine's clock
+  // (latency between 0 and reset_after), the observation is dated back by the latency, so that
+  // the prediction between frames starts from when the picture was taken.
+  const double latency = unixNow() - f.stamp;
+  const double t = seconds(now) - (latency > 0.0 && latency < perception_->tracking.reset_after ? latency : 0.0);
+  for (const MarkerTag& tag : f.tags) {
+    const pc::ObjectSpec* spec = perception_->objectForTag(tag.id);
+    const Eigen::Isometry3d X_WT = X_WC * tag.X_CT;
+    if (cs.tag_count < cs.tags.size()) {
+      TagSnap& ts = cs.tags[cs.tag_count++];
+      ts.id = tag.id;
+      ts.object = spec ? spec->name : std::string();
+      ts.margin = tag.margin;
+      ts.error = tag.error;
+      ts.has_pose = tag.has_pose;
+      for (std::size_t k = 0; k < 4; ++k) {
+        ts.corners[2 * k] = tag.corners[k][0];
+        ts.corners[2 * k + 1] = tag.corners[k][1];
+      }
+      ts.position = X_WT.translation();
+      ts.orientation = Eigen::Quaterniond(X_WT.linear());
+    }
+    if (!tag.has_pose || !spec) continue;
+    bool appeared = false;
+    const pc::TrackedObject& o = tracker_->observe(spec->name, X_WT * spec->X_TO, t, f.stamp, &appeared);
+    TrackedSnap& tr = tracked_[static_cast<std::size_t>(spec - perception_->objects.data())];
+    const bool was_stale = tr.stale;
+    tr.camera = f.camera;
+    tr.position = o.position;
+    tr.orientation = o.orientation;
+    tr.velocity = o.velocity;
+    tr.stale = false;
+    tr.seen = true;
+    tr.last_seen = time_;
+    tr.observations = o.observations;
+    std::string missing;
+    switch (spec->role) {
+      case pc::Role::Obstacle: {
+        const int slot = cm.setObject(spec->name, spec->shape, pose(o.position, o.orientation), o.velocity);
+        if (slot < 0) {
+          if (appeared) event({{"event", "object_rejected"}, {"object", spec->name}, {"source", "markers"},
+                               {"message", "no free object slot (capacity " + std::to_string(cm.objects().size()) + ")"}});
+          continue;
+        }
+        object_meta_[spec->name] = {now, 0.0, false};  // staleness comes from the tracker
+        break;
+      }
+      case pc::Role::Gaze: {
+        auto* g = dynamic_cast<tasks::GazeTask*>(stack.find(spec->gaze_task));
+        if (g) g->setTarget(o.position);
+        else missing = spec->gaze_task;
+        break;
+      }
+      case pc::Role::Grasp: {
+        auto* reach = dynamic_cast<tasks::FrameTask*>(stack.find(spec->reach_task));
+        if (reach && reach->mode() != tasks::FrameTask::Mode::Orientation) reach->setTargetPosition(o.position, o.velocity);
+        else missing = spec->reach_task;
+        if (!spec->gaze_task.empty()) {
+          auto* g = dynamic_cast<tasks::GazeTask*>(stack.find(spec->gaze_task));
+          if (g) g->setTarget(o.position);
+          else if (missing.empty()) missing = spec->gaze_task;
+        }
+        break;
+      }
+    }
+    if (missing != tr.missing_task) {
+      tr.missing_task = missing;
+      if (!missing.empty())
+        event({{"event", "object_task_missing"}, {"object", spec->name}, {"task", missing},
+               {"message", "the object map's task '" + missing + "' is not a matching task on the stack"}});
+    }
+    if (appeared) {
+      json e{{"event", "object_appeared"}, {"object", spec->name}, {"source", "markers"}, {"camera", f.camera},
+             {"tag", tag.id}, {"role", pc::roleName(spec->role)}, {"session", nullptr}};
+      if (was_stale) e["was_stale"] = true;
+      event(e);
+    }
+  }
+}
+
+void ControlLoop::checkTracked(Clock::time_point now) {
+  if (!tracker_) return;
+  const double t = seconds(now);
+  // Between camera frames a moving obstacle moves on with its estimated velocity, so that the
+  // collision task sees a continuous motion (consistent with its velocity term) rather than a
+  // jump at each frame.
+  auto& cm = controller_->collisions();
+  for (std::size_t i = 0; i < perception_->objects.size(); ++i) {
+    const pc::ObjectSpec& spec = perception_->objects[i];
+    TrackedSnap& tr = tracked_[i];
+    if (spec.role != pc::Role::Obstacle || !tr.seen || tr.stale) continue;
+    const pc::TrackedObject* o = tracker_->find(spec.name);
+    if (!o || o->velocity.isZero() || cm.findObject(spec.name) < 0) continue;
+    const double ahead = std::clamp(t - o->last_seen, 0.0, perception_->tracking.predict);
+    tr.position = o->position + o->velocity * ahead;
+    cm.setObject(spec.name, spec.shape, pose(tr.position, o->orientation), o->velocity);
+  }
+  became_stale_.clear();
+  tracker_->update(t, became_stale_);
+  for (const std::string& name : became_stale_) {
+    std::size_t i = 0;
+    while (i < perception_->objects.size() && perception_->objects[i].name != name) ++i;
+    if (i == perception_->objects.size()) continue;
+    const pc::ObjectSpec& spec = perception_->objects[i];
+    TrackedSnap& tr = tracked_[i];
+    tr.stale = true;
+    tr.velocity.setZero();
+    json e{{"event", "object_stale"}, {"object", name}, {"source", "markers"}, {"role", pc::roleName(spec.role)}};
+    if (spec.role == pc::Role::Obstacle && cm.findObject(name) >= 0) {
+      if (perception_->tracking.keep_stale) {
+        // Kept where it was last seen, no longer moving.
+        cm.setObject(name, spec.shape, pose(tr.position, tr.orientation), Eigen::Vector3d::Zero());
+        object_meta_[name].stale = true;
+        e["kept"] = true;
+      } else {
+        cm.removeObject(name);
+        object_meta_.erase(name);
+        e["kept"] = false;
+        event({{"event", "object_removed"}, {"object", name}, {"source", "markers"}, {"reason", "stale"}, {"session", nullptr}});
+      }
+    }
+    event(e);
+  }
+}
+
+}  // namespace capstack::server
