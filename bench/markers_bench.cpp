@@ -8,7 +8,6 @@
 #include "capstack/perception/marker_pipeline.hpp"
 #include "capstack/perception/tag_render.hpp"
 
-#include "support/ratio_report.hpp"
 
 #include <apriltag/apriltag.h>
 #include <apriltag/tag36h11.h>
@@ -115,7 +114,19 @@ int main(int argc, char** argv) {
   args.push_back(agg.data());
   int n = static_cast<int>(args.size());
   benchmark::Initialize(&n, args.data());
-  capstack::bench::RatioReporter reporter;
+  // Keyed by the full benchmark name (function and arguments).
+  struct Reporter : benchmark::ConsoleReporter {
+    std::map<std::string, double> median;
+    void ReportRuns(const std::vector<Run>& runs) override {
+      ConsoleReporter::ReportRuns(runs);
+      for (const Run& r : runs)
+        if (r.run_type == Run::RT_Aggregate && r.aggregate_name == "median") median[r.run_name.str()] = r.GetAdjustedCPUTime();
+    }
+    double time(const std::string& name) const {
+      const auto it = median.find(name);
+      return it == median.end() ? -1.0 : it->second;
+    }
+  } reporter;
   benchmark::RunSpecifiedBenchmarks(&reporter);
   for (const auto& a : kArgs) {
     const std::string suffix = "/" + std::to_string(a[0]) + "/" + std::to_string(a[1]) + "/" + std::to_string(a[2]);
