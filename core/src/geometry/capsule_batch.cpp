@@ -15,9 +15,8 @@ void scalarPair(std::span<const PreparedSegment> segments, std::span<const doubl
 
 // Four lanes are two SSE2 registers without AVX. GCC notes that passing such vectors by value
 // would have a different ABI with AVX: irrelevant here, every function taking them is internal.
-#if !defined(__clang__)
+// (Clang knows this pragma and the warning too.)
 #pragma GCC diagnostic ignored "-Wpsabi"
-#endif
 
 constexpr int kLanes = 4;
 using v4d = double __attribute__((vector_size(8 * kLanes)));
