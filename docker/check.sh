@@ -24,6 +24,7 @@ export CAPSTACK_PYTHON="$py"
 fail() { echo "docker check FAILED: $*" >&2; exit 1; }
 
 step "compose file"
+unset CAPSTACK_HOST_PORT
 export CAPSTACK_TOKEN="check-$RANDOM$RANDOM"
 config="$(docker-compose -f docker/docker-compose.yml config)" || fail "docker-compose config"
 grep -q "127.0.0.1:8080:8080" <<<"$config" || fail "the server port is not published on 127.0.0.1 only"
