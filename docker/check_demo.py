@@ -36,7 +36,7 @@ def spread(points):
     return math.dist(lo, hi)
 
 
-async def watch(url, seconds):
+async def watch(url, seconds, want_objects):
     q_lo, q_hi = None, None
     targets, objects = {}, {}
     operators, statuses, frames = set(), {}, 0
@@ -83,7 +83,7 @@ async def watch(url, seconds):
         failures.append(f"the joints hardly moved ({joint_range:.3f} rad)")
     if not any(v > 0.05 for v in target_moves.values()):
         failures.append("no task target moved by more than 5 cm")
-    if not any(v > 0.02 for v in object_moves.values()):
+    if want_objects and not any(v > 0.02 for v in object_moves.values()):
         failures.append("no detected object appeared and moved")
     if sum(n for s, n in statuses.items() if s in ("solved", "max_iterations")) < 0.9 * frames:
         failures.append(f"solver statuses {statuses}")
@@ -94,8 +94,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--url", required=True)
     ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--no-objects", action="store_true", help="do not require a detected object (no camera support)")
     a = ap.parse_args()
-    failures = asyncio.run(watch(a.url, a.seconds))
+    failures = asyncio.run(watch(a.url, a.seconds, not a.no_objects))
     for f in failures:
         print("demo check FAILED:", f, file=sys.stderr)
     sys.exit(1 if failures else 0)

@@ -34,8 +34,10 @@ cp "$root/web/node_modules/three/package.json" "$root/web/node_modules/three/LIC
 cp "$root/web/node_modules/three/build/three.module.js" "$root/web/node_modules/three/build/three.core.js" "$dest/web/node_modules/three/build/"
 cp -r "$root/web/node_modules/three/examples/jsm" "$dest/web/node_modules/three/examples/"
 cp -r "$root/models/." "$dest/models/"
-cp -r "$root/clients/." "$dest/clients/"
-find "$dest/clients" -name __pycache__ -prune -exec rm -rf {} +
+if [ -d "$root/clients" ]; then
+  cp -r "$root/clients/." "$dest/clients/"
+  find "$dest/clients" -name __pycache__ -prune -exec rm -rf {} +
+fi
 cp "$root/docker/entrypoint.sh" "$root/docker/demo-client.sh" "$dest/"
 
 # Runtime libraries: every shared library the binaries load, mapped to the package that owns it.

@@ -22,6 +22,10 @@ node --test "$root/tests/browser/perf.test.mjs"
 "$root/tests/foxglove/prepare.sh"
 node --test "$root/tests/foxglove/foxglove.test.mjs"
 
+# The Docker demo as far as CI can check it without an engine: compose file, Dockerfile sources,
+# the image's build commands, the server and the demo client from the staged tree (README).
+"$root/docker/check.sh"
+
 "$root/scripts/setup.sh" asan
 ctest --preset asan -j "$jobs"
 
