@@ -12,7 +12,7 @@ ctest --preset release -j "$jobs"
 
 # Browser tests of the dashboard in headless Chromium against the release server (docs/dashboard.md).
 "$root/web/prepare.sh"
-node --test "$root/tests/browser/dashboard.test.mjs"
+node --test "$root/tests/browser/dashboard.test.mjs" "$root/tests/browser/skeleton.test.mjs"
 # The page's frame time and memory over a session with the full collision matrix (60 s by default).
 node --test "$root/tests/browser/perf.test.mjs"
 

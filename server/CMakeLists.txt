@@ -10,6 +10,8 @@ add_executable(capstack-server
   src/main.cpp
   src/config/options.cpp
   src/loop/control_loop.cpp
+  src/loop/skeleton_driver.cpp
+  src/record/recorder.cpp
   src/state/metrics.cpp
   src/protocol/state_json.cpp
   src/net/hub.cpp

@@ -4,6 +4,7 @@
 #include "loop/control_loop.hpp"
 #include "net/hub.hpp"
 #include "net/listener.hpp"
+#include "record/recorder.hpp"
 
 #include "capstack/scenario/scenario.hpp"
 
@@ -60,6 +61,12 @@ int main(int argc, char** argv) {
     lo.realtime_priority = options.realtime_priority;
     lo.token_required = !options.token.empty();
     lo.token = options.token;
+    std::unique_ptr<Recorder> recorder;
+    if (!options.record.empty()) {
+      recorder = std::make_unique<Recorder>(options.record, "capstack-server --record, scenario '" + scenario.name + "'");
+      lo.recorder = recorder.get();
+      std::printf("  recording accepted input streams to %s\n", options.record.c_str());
+    }
     auto robot = std::make_unique<SimulatedRobot>();
     std::printf("  robot interface: %s; control %.0f Hz, stream %.0f Hz, lease %.3f s, operator token %s\n",
                 robot->name().c_str(), options.rate, options.stream_rate, options.lease_timeout,

@@ -22,3 +22,13 @@ foreach(group Links ObjectSlot)
   set_tests_properties(api.${group} PROPERTIES TIMEOUT 180
     ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endforeach()
+
+# Skeleton teleoperation end to end (tests/api/test_skeleton.py); the demo replay takes ~25 s.
+set(CAPSTACK_SKELETON_TESTS Formats BadInput Drop Demo Record)
+foreach(group ${CAPSTACK_SKELETON_TESTS})
+  add_test(NAME api.Skeleton${group}
+    COMMAND ${CAPSTACK_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_skeleton.py Skeleton${group}Test
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(api.Skeleton${group} PROPERTIES TIMEOUT 240
+    ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endforeach()

@@ -193,7 +193,7 @@ class HttpTest(ServerTest):
         self.assertEqual(len(model["pairs"]), 101)
         self.assertTrue({"d_s", "d_i", "epsilon", "enabled"} <= set(model["pairs"][0]))
         self.assertEqual([t["name"] for level in model["stack"] for t in level],
-                         ["joint_limits", "collision", "left_wrist", "right_wrist", "posture"])
+                         ["joint_limits", "collision", "skeleton", "left_wrist", "right_wrist", "posture"])
         time.sleep(0.2)
         status, _, body = self.server.get("/api/state")
         self.assertEqual(status, 200)
@@ -266,7 +266,7 @@ class HelloTest(ServerTest):
                 self.assertIn(key, s)
             self.assertEqual(len(s["capsules"]), 9)
             self.assertEqual(len(s["capsules"][0]), 7)
-            self.assertEqual(len(s["levels"]), 5)
+            self.assertEqual(len(s["levels"]), 6)
             self.assertIn("left_wrist", s["targets"])
             self.assertTrue(all({"i", "name", "d", "a", "b", "active"} <= set(p) for p in s["pairs"]))
             # Subscribe at a lower rate, then to events only.
@@ -351,7 +351,7 @@ class CommandsTest(ServerTest):
             s = await c.fresh_state()
             for q, h in zip(s["q"], model["home"]):
                 self.assertAlmostEqual(q, h, delta=0.02)
-            self.assertEqual((await c.call({"type": "skeleton_frame", "id": 6}))["code"], "not_supported")
+            self.assertEqual((await c.call({"type": "skeleton_frame", "id": 6}))["code"], "invalid_field")
             await c.send(b"\x89PNG binary")
             e = await c.next(lambda m: m.get("type") == "error")
             self.assertEqual(e["code"], "binary_not_supported")
@@ -365,8 +365,8 @@ class StackTest(ServerTest):
             c = await self.operator()
             spec = {"name": "grab", "type": "position", "link": "arm_right_tool_link", "gain": 5}
             a = await c.call({"type": "push_task", "id": 1, "task": spec})
-            self.assertEqual(a["level"], 5)
-            self.assertEqual(a["stack"][5][0]["name"], "grab")
+            self.assertEqual(a["level"], 6)
+            self.assertEqual(a["stack"][6][0]["name"], "grab")
             e = await c.event("task_pushed")
             self.assertEqual(e["task"], "grab")
             self.assertEqual((await c.call({"type": "push_task", "id": 2, "task": spec}))["code"], "invalid_argument")
@@ -377,8 +377,8 @@ class StackTest(ServerTest):
             self.assertEqual(a["level"], 2)
             a = await c.call({"type": "insert_task", "id": 5, "level": 99, "task": {"name": "y", "type": "posture"}})
             self.assertEqual(a["code"], "out_of_range")
-            a = await c.call({"type": "move_task", "id": 6, "name": "grab", "level": 3, "share": True})
-            self.assertEqual(a["level"], 3)
+            a = await c.call({"type": "move_task", "id": 6, "name": "grab", "level": 4, "share": True})
+            self.assertEqual(a["level"], 4)
             self.assertEqual((await c.call({"type": "move_task", "id": 7, "name": "nope", "level": 1}))["code"], "unknown_task")
             a = await c.call({"type": "update_task", "id": 8, "name": "left_wrist", "params": {"gain": 8, "damping": 0.01}})
             self.assertEqual(a["task"]["gain"], 8)
@@ -393,7 +393,7 @@ class StackTest(ServerTest):
             self.assertEqual(a["task"], "posture")
             s = await c.fresh_state()
             names = [t["name"] for level in s["levels"] for t in level["tasks"]]
-            self.assertEqual(names, ["joint_limits", "collision", "left_wrist", "grab", "right_wrist"])
+            self.assertEqual(names, ["joint_limits", "collision", "skeleton", "left_wrist", "grab", "right_wrist"])
             model = json.loads(self.server.get("/api/model")[2])
             self.assertEqual([t["name"] for level in model["stack"] for t in level], names)
             await c.close()

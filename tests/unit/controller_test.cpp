@@ -36,7 +36,8 @@ std::string errorOf(const std::function<void()>& f) {
 TEST(Stack, DefaultStackIsTheThesisStack) {
   auto c = scenario::buildController(test::demoScenario());
   using V = std::vector<std::vector<std::string>>;
-  EXPECT_EQ(names(c->stack()), (V{{"joint_limits"}, {"collision"}, {"left_wrist"}, {"right_wrist"}, {"posture"}}));
+  // "skeleton" (multi-point, skeleton teleoperation) adds no rows until a skeleton frame arrives.
+  EXPECT_EQ(names(c->stack()), (V{{"joint_limits"}, {"collision"}, {"skeleton"}, {"left_wrist"}, {"right_wrist"}, {"posture"}}));
 }
 
 TEST(Stack, PushPopInsertMoveReplaceRemove) {
@@ -45,26 +46,26 @@ TEST(Stack, PushPopInsertMoveReplaceRemove) {
   using V = std::vector<std::vector<std::string>>;
   const auto v0 = s.version();
   s.push(scenario::makeTask({{"name", "gaze"}, {"type", "gaze"}, {"link", "head_2_link"}}, *c));
-  EXPECT_EQ(s.levelOf("gaze"), 5);
+  EXPECT_EQ(s.levelOf("gaze"), 6);
   EXPECT_GT(s.version(), v0);
   EXPECT_EQ(s.pop()->name(), "gaze");
-  s.insert(scenario::makeTask({{"name", "gaze"}, {"type", "gaze"}, {"link", "head_2_link"}}, *c), 2, true);
-  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"left_wrist", "gaze"}, {"right_wrist"}, {"posture"}}));
-  s.move("right_wrist", 2);
-  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"right_wrist"}, {"left_wrist", "gaze"}, {"posture"}}));
+  s.insert(scenario::makeTask({{"name", "gaze"}, {"type", "gaze"}, {"link", "head_2_link"}}, *c), 3, true);
+  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"skeleton"}, {"left_wrist", "gaze"}, {"right_wrist"}, {"posture"}}));
+  s.move("right_wrist", 3);
+  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"skeleton"}, {"right_wrist"}, {"left_wrist", "gaze"}, {"posture"}}));
   s.move("gaze", 0, true);
   EXPECT_EQ(s.levelOf("gaze"), 0);
   s.replace("gaze", scenario::makeTask({{"name", "look"}, {"type", "gaze"}, {"link", "head_2_link"}}, *c));
   EXPECT_EQ(s.levelOf("look"), 0);
   EXPECT_EQ(s.find("gaze"), nullptr);
   s.remove("look");
-  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"right_wrist"}, {"left_wrist"}, {"posture"}}));
+  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"skeleton"}, {"right_wrist"}, {"left_wrist"}, {"posture"}}));
 
   EXPECT_THAT(errorOf([&] { s.remove("nope"); }), HasSubstr("no task named 'nope'"));
   EXPECT_THAT(errorOf([&] { s.push(scenario::makeTask({{"name", "posture"}, {"type", "posture"}}, *c)); }),
               HasSubstr("'posture' is already on the stack"));
   EXPECT_THAT(errorOf([&] { s.move("posture", 9); }), HasSubstr("out of range"));
-  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"right_wrist"}, {"left_wrist"}, {"posture"}})) << "failed edits change nothing";
+  EXPECT_EQ(names(s), (V{{"joint_limits"}, {"collision"}, {"skeleton"}, {"right_wrist"}, {"left_wrist"}, {"posture"}})) << "failed edits change nothing";
 }
 
 TEST(TaskFactory, SpecsAreValidatedWithClearErrors) {
@@ -106,8 +107,8 @@ TEST(Controller, ReachesAReachableTargetAndReportsTiming) {
   EXPECT_GT(rep.timing.total, 0.0);
   EXPECT_GE(rep.timing.total, rep.timing.solve);
   EXPECT_GT(rep.pairs_evaluated + rep.pairs_culled, 0u);
-  ASSERT_EQ(c->solution().levels.size(), 5u);
-  EXPECT_LT(c->solution().levels[2].residual_norm, 1e-3);
+  ASSERT_EQ(c->solution().levels.size(), 6u);
+  EXPECT_LT(c->solution().levels[3].residual_norm, 1e-3);
 }
 
 TEST(Controller, HoldStopsEveryJointWithinOneTick) {

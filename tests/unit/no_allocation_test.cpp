@@ -1,8 +1,11 @@
 // The hot paths allocate nothing: forward kinematics + Jacobians, a collision-matrix update and
-// evaluation, and a whole controller tick (after the first tick sized the solver).
+// evaluation, a whole controller tick (after the first tick sized the solver), and a skeleton
+// frame retargeted into the multi-point task.
 // A replaced global operator new counts allocations while a guard is alive.
 #include "capstack/collision/collision_matrix.hpp"
 #include "capstack/kinematics/kinematics.hpp"
+#include "capstack/retargeting/retargeter.hpp"
+#include "capstack/tasks/multi_point_task.hpp"
 #include "demo_controller.hpp"
 
 #include <gtest/gtest.h>
@@ -114,4 +117,35 @@ TEST(NoAllocation, ControllerTick) {
   }
   EXPECT_EQ(guard.count(), 0);
   EXPECT_GT(c->collisions().totalCounters().evaluated, 0u);
+}
+
+TEST(NoAllocation, SkeletonFrameRetargetedIntoTheMultiPointTask) {
+  auto c = scenario::buildController(test::demoScenario());
+  auto* task = dynamic_cast<tasks::MultiPointTask*>(c->stack().find("skeleton"));
+  ASSERT_NE(task, nullptr) << "the demo scenario has a multi-point skeleton task";
+  retargeting::Retargeter rt(c->model(), retargeting::RetargetConfig{});
+  std::vector<Eigen::Vector3d> mp(33, Eigen::Vector3d::Zero());
+  const auto axes = retargeting::defaultAxes(retargeting::SkeletonFormat::MediaPipePose);
+  auto frame = [&](int i) {
+    // MediaPipe world landmarks (y down, facing the camera): shoulders, hips, arms waving.
+    const double s = 0.1 * std::sin(0.2 * i);
+    mp[11] = {0.2, -0.45, 0}; mp[12] = {-0.2, -0.45, 0}; mp[23] = {0.1, 0, 0}; mp[24] = {-0.1, 0, 0};
+    mp[13] = {0.25, -0.2, -0.1}; mp[14] = {-0.25, -0.2, -0.1};
+    mp[15] = {0.3, -0.2 + s, -0.35}; mp[16] = {-0.3, -0.2 - s, -0.35};
+    return retargeting::fromKeypoints(retargeting::SkeletonFormat::MediaPipePose, mp, {}, axes, false, i / 30.0);
+  };
+  for (int i = 0; i < 70; ++i) rt.update(frame(i), c->kinematics());  // fills the median windows
+  for (int i = 0; i < 5; ++i) c->tick(0.002);
+  CountAllocations guard;
+  for (int i = 70; i < 200; ++i) {
+    const auto& out = rt.update(frame(i), c->kinematics());
+    for (int a = 0; a < 2; ++a) {
+      const auto& arm = out.arms[static_cast<std::size_t>(a)];
+      if (arm.elbow) task->setTarget(2 * a, *arm.elbow, arm.elbow_velocity);
+      if (arm.wrist) task->setTarget(2 * a + 1, *arm.wrist, arm.wrist_velocity);
+    }
+    for (int k = 0; k < 16; ++k) c->tick(0.002);
+  }
+  EXPECT_EQ(guard.count(), 0);
+  EXPECT_TRUE(task->hasTarget(1) && task->hasTarget(3));
 }

@@ -9,6 +9,7 @@ import { Plot } from './plot.js';
 import { SERIES } from './colors.js';
 import { SensorsPanel } from './sensors.js';
 import { PerfMeter } from './perf.js';
+import { SkeletonOverlay } from './skeleton_overlay.js';
 
 const $ = (id) => document.getElementById(id);
 const TELEOP_PERIOD = 40; // ms between set_targets while dragging (25 Hz)
@@ -45,6 +46,7 @@ class App {
     this.stackPanel = new StackPanel($('stack'), this);
     this.matrix = new MatrixView($('matrix'));
     this.sensors = new SensorsPanel(this.view);
+    this.skeleton = new SkeletonOverlay(this.view, $('skeleton-status'));
     this.plots = {
       dist: new Plot($('plot-dist'), { title: 'Pair distance', unit: ' cm', scale: 100, digits: 1, min: 0, empty: 'select pairs in the collision matrix' }),
       err: new Plot($('plot-err'), { title: 'Task error', log: true, unit: '' }),
@@ -186,6 +188,7 @@ class App {
     }
     this.matrix.update(s);
     this.sensors.onState(s);
+    this.skeleton.onState(s);
   }
 
   onEvent(ev) {
@@ -557,6 +560,7 @@ class App {
         watchdog: app.state.watchdog, targets: app.state.targets, capsules: app.state.capsules, links: app.state.links,
         pairs: app.state.pairs, objects: app.state.objects })),
       targetNames: () => [...app.view.targets.keys()],
+      skeletonLines: () => app.skeleton.lineCount(),
       /** Screen position (CSS px, page coordinates) of a target handle's centre. */
       targetScreen: (key) => { const h = app.view.targets.get(key); return h ? app.view.screenOf(h.anchor) : null; },
       targetPosition: (key) => { const h = app.view.targets.get(key); return h ? h.anchor.position.toArray() : null; },

@@ -1,5 +1,7 @@
 #include "capstack/retargeting/body_pose.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace capstack::retargeting {
@@ -123,6 +125,36 @@ BodyPose fromKeypoints(SkeletonFormat format, std::span<const Eigen::Vector3d> p
     pose[dest] = {toCanonical(p, axes, mirror), std::clamp(c, 0.0, 1.0)};
   }
   return pose;
+}
+
+BodyPose fromNamedJoints(std::span<const std::string> names, std::span<const Eigen::Vector3d> points,
+                         std::span<const double> confidence, const AxisConvention& axes, bool mirror, double capture_time) {
+  if (names.size() != points.size() || (!confidence.empty() && confidence.size() != points.size()))
+    throw std::invalid_argument("joints: one name, one point and (optionally) one confidence per joint");
+  BodyPose pose;
+  pose.capture_time = capture_time;
+  std::array<bool, kBodyJointCount> seen{};
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    const auto j = bodyJointFromName(names[i]);
+    if (!j) throw std::invalid_argument("joints: unknown joint '" + names[i] + "' (known: " + jointNameList() + ")");
+    if (seen[static_cast<std::size_t>(*j)]) throw std::invalid_argument("joints: '" + names[i] + "' given twice");
+    seen[static_cast<std::size_t>(*j)] = true;
+    if (!points[i].allFinite()) throw std::invalid_argument("joints: '" + names[i] + "' is not finite");
+    double c = confidence.empty() ? 1.0 : confidence[i];
+    if (!std::isfinite(c)) c = 0.0;
+    const BodyJoint dest = mirror ? mirrored(*j) : *j;
+    pose[dest] = {toCanonical(points[i], axes, mirror), std::clamp(c, 0.0, 1.0)};
+  }
+  return pose;
+}
+
+std::string jointNameList() {
+  std::string s;
+  for (const char* n : kJointNames) {
+    if (!s.empty()) s += ", ";
+    s += n;
+  }
+  return s;
 }
 
 }  // namespace capstack::retargeting

@@ -122,6 +122,7 @@ Scenario parseScenario(const json& doc, const std::string& path) {
       if (!doc["objects"].is_array()) throw fail("objects: expected an array");
       s.objects = doc["objects"];
     }
+    if (doc.contains("skeleton")) s.skeleton = parseSkeletonSetup(doc["skeleton"], s.skeleton, "skeleton");
     return s;
   } catch (const std::invalid_argument& e) {
     throw fail(e.what());

@@ -58,6 +58,9 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
     const double v = positive(what, parseNumber(what, value), 1e6);
     if (v < 16) throw std::invalid_argument(what + ": must be at least 16");
     o.max_queued_messages = static_cast<std::size_t>(v);
+  } else if (key == "record") {
+    if (value.empty()) throw std::invalid_argument(what + ": expected a file name");
+    o.record = value;
   } else if (key == "io-threads") o.io_threads = static_cast<int>(positive(what, parseNumber(what, value), 64));
   else if (key == "spin-us") {
     const double v = parseNumber(what, value);
@@ -112,7 +115,7 @@ std::string usage(const char* argv0) {
          " [--config FILE] [--scenario FILE] [--bind ADDR] [--port N] [--rate HZ] [--stream-rate HZ]\n"
          "       [--token TOKEN] [--allow-origin ORIGIN]... [--web-root DIR] [--max-message-bytes N]\n"
          "       [--lease-timeout S] [--max-commands-per-second N] [--max-queued-messages N] [--io-threads N]\n"
-         "       [--spin-us N] [--realtime-priority P]\n"
+         "       [--spin-us N] [--realtime-priority P] [--record FILE]\n"
          "Flags also accept --flag=value. See docs/server.md.\n";
 }
 

@@ -24,6 +24,7 @@ struct ServerOptions {
   int io_threads = 2;
   double spin = 100e-6;       // control loop: spin this long before each deadline [s] (0: sleep only)
   int realtime_priority = 0;  // control loop: SCHED_FIFO priority (1..99), 0: normal policy
+  std::string record;  // --record FILE: accepted input streams as a JSON-lines recording
 };
 
 // Throws std::invalid_argument with a message naming the flag or config key. Sets `help` for

@@ -1,5 +1,7 @@
 #include "loop/control_loop.hpp"
 
+#include "record/recorder.hpp"
+
 #include "capstack/scenario/json_values.hpp"
 #include "capstack/scenario/task_factory.hpp"
 #include "capstack/tasks/collision_avoidance_task.hpp"
@@ -46,7 +48,7 @@ bool isFrameKind(const std::string& k) { return k == "position" || k == "orienta
 ControlLoop::ControlLoop(const scenario::Scenario& scenario, std::unique_ptr<controller::Controller> controller,
                          std::unique_ptr<Robot> robot, LoopOptions options, Metrics& metrics)
     : scenario_(scenario), controller_(std::move(controller)), robot_(std::move(robot)), options_(std::move(options)),
-      metrics_(metrics), period_(1.0 / options_.rate) {
+      metrics_(metrics), period_(1.0 / options_.rate), skeleton_(scenario.skeleton, controller_->model(), controller_->home()) {
   const auto& cm = controller_->collisions();
   for (const auto& p : cm.pairs()) pair_names_.push_back(p.name);
   pair_active_.assign(cm.pairs().size(), 0);
@@ -227,7 +229,8 @@ void ControlLoop::rebuildModelDocument() {
            {"capsules", capsules},
            {"pairs", pairs},
            {"object_capacity", cm.objects().size()},
-           {"stack", stackJson()}};
+           {"stack", stackJson()},
+           {"skeleton", scenario::toJson(skeleton_.setup())}};
   auto text = std::make_shared<const std::string>(doc.dump(-1, ' ', false, json::error_handler_t::replace));
   std::lock_guard lock(model_mutex_);
   model_doc_ = std::move(text);
@@ -321,6 +324,7 @@ void ControlLoop::applyCommands(Clock::time_point now) {
 }
 
 void ControlLoop::apply(std::uint64_t session, const protocol::Message& m, Clock::time_point now) {
+  received_ = m.received > 0.0 ? m.received : unixNow();
   json reply;
   try {
     if (pr::needsOperator(m.command) && session != operator_)
@@ -328,6 +332,7 @@ void ControlLoop::apply(std::uint64_t session, const protocol::Message& m, Clock
     reply = execute(session, m.command, now);
     reply["type"] = "ack";
     metrics_.commands_accepted.fetch_add(1, std::memory_order_relaxed);
+    if (options_.recorder && m.raw && pr::isRecorded(m.command)) options_.recorder->record(m.received, m.raw);
   } catch (const CommandError& e) {
     reply = {{"type", "error"}, {"code", e.code}, {"message", e.message}};
   } catch (const std::exception& e) {  // std::invalid_argument / ModelError from the core
@@ -362,6 +367,9 @@ void ControlLoop::holdTargets() {
       if (auto* f = dynamic_cast<tasks::FrameTask*>(t.get())) {
         f->setTargetPosition(f->targetPosition());
         f->setTargetOrientation(f->targetOrientation());
+      } else if (auto* mp = dynamic_cast<tasks::MultiPointTask*>(t.get())) {
+        for (int p = 0; p < static_cast<int>(mp->points().size()); ++p)
+          if (mp->hasTarget(p)) mp->setTarget(p, mp->target(p));
       }
 }
 
@@ -528,8 +536,30 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
           object_meta_.erase(cmd.name);
           event({{"event", "object_removed"}, {"object", cmd.name}, {"session", session}});
           return json::object();
-        } else if constexpr (std::is_same_v<T, pr::SkeletonFrame>) {
-          fail("not_supported", "skeleton frames are not supported yet");
+        } else if constexpr (std::is_same_v<T, pr::SkeletonFrame> || std::is_same_v<T, pr::SkeletonCalibrate> ||
+                             std::is_same_v<T, pr::SkeletonConfig> || std::is_same_v<T, pr::SkeletonClear>) {
+          try {
+            if constexpr (std::is_same_v<T, pr::SkeletonFrame>) {
+              json r = skeleton_.frame(cmd, received_, unixNow(), c);
+              renew(now);
+              return r;
+            } else if constexpr (std::is_same_v<T, pr::SkeletonCalibrate>) {
+              json r = skeleton_.calibrate(cmd.mode, unixNow());
+              event({{"event", "skeleton_calibrated"}, {"mode", cmd.mode}, {"session", session}});
+              return r;
+            } else if constexpr (std::is_same_v<T, pr::SkeletonConfig>) {
+              json r = skeleton_.configure(cmd.params, c.model());
+              model_dirty_ = true;
+              event({{"event", "skeleton_configured"}, {"session", session}});
+              return r;
+            } else {
+              skeleton_.clear(c);
+              event({{"event", "skeleton_cleared"}, {"session", session}});
+              return json::object();
+            }
+          } catch (const SkeletonError& e) {
+            fail(e.code, e.message);
+          }
         } else if constexpr (std::is_same_v<T, pr::EStop>) {
           if (!estop_) event({{"event", "estop"}, {"session", session}});
           estop_ = true;
@@ -582,6 +612,7 @@ void ControlLoop::sizeSnapshot(Snapshot& s) {
   s.qdot = c.qdot();
   s.capsules.resize(cm.capsules().size());
   s.links.resize(c.model().links.size());
+  s.skeleton.source.reserve(64);
   s.pairs.reserve(cm.pairs().size());
   s.objects.resize(cm.objects().size());
   for (auto& o : s.objects) o.name.reserve(64);
@@ -605,6 +636,7 @@ void ControlLoop::sizeSnapshot(Snapshot& s) {
         for (const auto& p : mp->points()) ts.point_names.push_back(p.name);
         ts.point_targets.resize(mp->points().size());
         ts.point_has_target.resize(mp->points().size());
+        ts.point_current.resize(mp->points().size());
       }
       s.tasks.push_back(std::move(ts));
     }
@@ -683,6 +715,9 @@ void ControlLoop::fillSnapshot(Snapshot& s, double jitter) {
     os.stale = it != object_meta_.end() && it->second.stale;
   }
 
+  // Fixed-size copy; the source name fits the reserved capacity (at most 64 characters).
+  s.skeleton = skeleton_.snap();
+
   std::size_t ti = 0;
   for (std::size_t li = 0; li < s.levels.size(); ++li) {
     auto& ls = s.levels[li];
@@ -702,6 +737,7 @@ void ControlLoop::fillSnapshot(Snapshot& s, double jitter) {
         for (std::size_t k = 0; k < ts.point_targets.size(); ++k) {
           ts.point_has_target[k] = mp->hasTarget(static_cast<int>(k)) ? 1 : 0;
           ts.point_targets[k] = mp->target(static_cast<int>(k));
+          ts.point_current[k] = mp->position(static_cast<int>(k));
         }
       }
     }

@@ -5,6 +5,7 @@
 // published documents.
 
 #include "loop/robot.hpp"
+#include "loop/skeleton_driver.hpp"
 #include "protocol/command.hpp"
 #include "state/metrics.hpp"
 #include "state/snapshot.hpp"
@@ -33,6 +34,8 @@ struct Outgoing {
   SharedText text;
 };
 
+class Recorder;
+
 struct LoopOptions {
   double rate = 500.0;          // Hz
   double stream_rate = 60.0;    // Hz
@@ -45,6 +48,7 @@ struct LoopOptions {
   int realtime_priority = 0;
   bool token_required = false;
   std::string token;
+  Recorder* recorder = nullptr;  // --record: accepted input-stream commands go here
 };
 
 class ControlLoop {
@@ -146,6 +150,8 @@ class ControlLoop {
   bool lapsed_ = false, watchdog_hold_ = false, estop_ = false;
   std::map<std::string, ObjectMeta> object_meta_;
   double time_ = 0.0;
+  double received_ = 0.0;  // arrival [Unix s] of the command being applied
+  SkeletonDriver skeleton_;
 };
 
 }  // namespace capstack::server

@@ -5,6 +5,8 @@
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/post.hpp>
 
+#include <chrono>
+
 namespace capstack::server {
 
 namespace net = boost::asio;
@@ -113,6 +115,8 @@ void WebSocketSession::handle(std::string_view text) {
     return;
   }
   auto& m = std::get<protocol::Message>(parsed);
+  m.received = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+  if (!hub_.options().record.empty() && protocol::isRecorded(m.command)) m.raw = std::make_shared<const std::string>(text);
   if (const auto* s = std::get_if<protocol::Subscribe>(&m.command)) {
     const double stream = hub_.options().stream_rate;
     if (s->rate > stream) {

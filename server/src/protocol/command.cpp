@@ -52,7 +52,8 @@ void checkNumbers(const Json& j, const std::string& where) {
   } else if (j.is_array()) {
     for (std::size_t i = 0; i < j.size(); ++i) checkNumbers(j[i], where + "[" + std::to_string(i) + "]");
   } else if (j.is_object()) {
-    for (const auto& [k, v] : j.items()) checkNumbers(v, where + "." + k);
+    for (const auto& [k, v] : j.items())
+      if (!(k == "stamp" && where == "message")) checkNumbers(v, where + "." + k);  // Unix times exceed 1e9
   }
 }
 
@@ -166,6 +167,57 @@ TargetUpdate target(const std::string& task, const Json& body) {
   return t;
 }
 
+double confidenceValue(const Json& j, const std::string& where) {
+  const double c = num(j, where);
+  if (c < 0.0 || c > 1.0) reject("out_of_range", where + ": confidence must be in [0, 1]");
+  return c;
+}
+
+SkeletonFrame skeletonFrame(const Json& m) {
+  SkeletonFrame f;
+  f.format = str(m, "format", true, 32);
+  f.source = str(m, "source", false, 64);
+  if (const Json* t = field(m, "stamp")) {
+    if (!t->is_number()) reject("invalid_field", "stamp: expected a number (capture time, Unix seconds)");
+    const double v = t->get<double>();
+    if (!std::isfinite(v) || v < 0.0 || v > kMaxStamp) reject("out_of_range", "stamp: must be in [0, 1e11] (Unix seconds)");
+    f.stamp = v;
+  }
+  const Json* conf = field(m, "confidence");
+  if (f.format == "joints") {
+    if (field(m, "points")) reject("invalid_field", "points: format \"joints\" takes \"joints\": {name: [x, y, z]}");
+    const Json& joints = object(m, "joints");
+    if (joints.empty() || joints.size() > kMaxSkeletonPoints)
+      reject("invalid_field", "joints: between 1 and " + std::to_string(kMaxSkeletonPoints) + " joints");
+    if (conf && !conf->is_object()) reject("invalid_field", "confidence: expected {joint: confidence} for format \"joints\"");
+    for (const auto& [name, v] : joints.items()) {
+      if (name.size() > 64) reject("invalid_field", "joints: joint name longer than 64 characters");
+      f.names.push_back(name);
+      f.points.push_back(vec<3>(v, "joints." + name));
+      if (conf) {
+        const Json* c = field(*conf, name.c_str());
+        f.confidence.push_back(c ? confidenceValue(*c, "confidence." + name) : 1.0);
+      }
+    }
+    if (conf)
+      for (const auto& [name, v] : conf->items())
+        if (!joints.contains(name)) reject("invalid_field", "confidence." + name + ": no such joint in \"joints\"");
+    return f;
+  }
+  if (field(m, "joints")) reject("invalid_field", "joints: only for format \"joints\" (this frame is " + f.format + ")");
+  const Json* pts = field(m, "points");
+  if (!pts || !pts->is_array() || pts->empty() || pts->size() > kMaxSkeletonPoints)
+    reject("invalid_field", "points: expected an array of 1 to " + std::to_string(kMaxSkeletonPoints) + " [x, y, z] keypoints");
+  f.points.reserve(pts->size());
+  for (std::size_t i = 0; i < pts->size(); ++i) f.points.push_back(vec<3>((*pts)[i], "points[" + std::to_string(i) + "]"));
+  if (conf) {
+    if (!conf->is_array() || conf->size() != pts->size())
+      reject("invalid_field", "confidence: expected one number per point (" + std::to_string(pts->size()) + ")");
+    for (std::size_t i = 0; i < conf->size(); ++i) f.confidence.push_back(confidenceValue((*conf)[i], "confidence[" + std::to_string(i) + "]"));
+  }
+  return f;
+}
+
 Command parseBody(const std::string& type, const Json& m) {
   if (type == "subscribe") {
     Subscribe s;
@@ -216,7 +268,15 @@ Command parseBody(const std::string& type, const Json& m) {
     return o;
   }
   if (type == "remove_object") return RemoveObject{str(m, "name", true, 64)};
-  if (type == "skeleton_frame") return SkeletonFrame{};
+  if (type == "skeleton_frame") return skeletonFrame(m);
+  if (type == "skeleton_calibrate") {
+    SkeletonCalibrate c{str(m, "mode", false, 16)};
+    if (c.mode.empty()) c.mode = "t_pose";
+    if (c.mode != "t_pose" && c.mode != "median") reject("invalid_field", "mode: expected \"t_pose\" or \"median\"");
+    return c;
+  }
+  if (type == "skeleton_config") return SkeletonConfig{object(m, "params")};
+  if (type == "skeleton_clear") return SkeletonClear{};
   if (type == "estop") return EStop{};
   if (type == "release_estop") return ReleaseEStop{};
   if (type == "reset") return Reset{};
@@ -271,7 +331,7 @@ ParseResult parseCommand(std::string_view text) {
   err.type = type->get<std::string>();
   try {
     checkNumbers(m, "message");
-    Message msg{err.id, err.type, parseBody(err.type, m)};
+    Message msg{err.id, err.type, parseBody(err.type, m), 0.0, nullptr};
     return msg;
   } catch (const Reject& r) {
     err.code = r.code;
@@ -287,6 +347,12 @@ ParseResult parseCommand(std::string_view text) {
 bool needsOperator(const Command& c) {
   return !(std::holds_alternative<Subscribe>(c) || std::holds_alternative<TakeOperator>(c) ||
            std::holds_alternative<ReleaseOperator>(c) || std::holds_alternative<EStop>(c));
+}
+
+bool isRecorded(const Command& c) {
+  return std::holds_alternative<SkeletonFrame>(c) || std::holds_alternative<SkeletonCalibrate>(c) ||
+         std::holds_alternative<SetTargets>(c) || std::holds_alternative<SetObject>(c) ||
+         std::holds_alternative<RemoveObject>(c);
 }
 
 }  // namespace capstack::server::protocol

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include <array>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -22,6 +23,7 @@ using Quat = std::array<double, 4>;  // x, y, z, w
 inline constexpr int kProtocolVersion = 1;
 inline constexpr double kMaxMagnitude = 1e9;  // larger numbers are rejected as out of range
 inline constexpr int kMaxDepth = 16;          // JSON nesting
+inline constexpr double kMaxStamp = 1e11;     // a top-level "stamp" (Unix seconds) may exceed kMaxMagnitude
 
 struct Subscribe {
   bool state = true;
@@ -80,7 +82,23 @@ struct SetObject {
 struct RemoveObject {
   std::string name;
 };
-struct SkeletonFrame {};
+// One body-tracker frame (docs/protocol.md, skeleton_frame). The parser checks the structure;
+// the format's keypoint count and joint names are checked by the control loop (core retargeting).
+struct SkeletonFrame {
+  std::string format;              // mediapipe_pose, coco17, body25, kinect_v2 or joints
+  std::vector<Vec3> points;        // keypoints in the format's order, or the named joints' points
+  std::vector<std::string> names;  // format "joints": one name per point
+  std::vector<double> confidence;  // one per point in [0, 1]; empty: all 1
+  std::optional<double> stamp;     // capture time [Unix s]; absent: the arrival time
+  std::string source;              // a source of the scenario's skeleton.sources; empty: format defaults
+};
+struct SkeletonCalibrate {
+  std::string mode;  // "t_pose" (from the latest frame) or "median" (back to running medians)
+};
+struct SkeletonConfig {
+  Json params;  // the scenario's skeleton section fields
+};
+struct SkeletonClear {};
 struct EStop {};
 struct ReleaseEStop {};
 struct Reset {};
@@ -90,12 +108,15 @@ struct SetJointPositions {
 
 using Command = std::variant<Subscribe, Heartbeat, TakeOperator, ReleaseOperator, SetTargets, PushTask, PopTask,
                              InsertTask, RemoveTask, MoveTask, UpdateTask, UpdatePair, SetObject, RemoveObject,
-                             SkeletonFrame, EStop, ReleaseEStop, Reset, SetJointPositions>;
+                             SkeletonFrame, SkeletonCalibrate, SkeletonConfig, SkeletonClear, EStop, ReleaseEStop, Reset,
+                             SetJointPositions>;
 
 struct Message {
   Json id;           // the client's id (string or integer), null when absent
   std::string type;  // e.g. "push_task"
   Command command;
+  double received = 0.0;                    // arrival time [Unix s], set by the session
+  std::shared_ptr<const std::string> raw;   // the frame's text, set by the session when recording
 };
 
 struct ParseError {
@@ -111,5 +132,10 @@ ParseResult parseCommand(std::string_view text);
 
 // Commands that need the operator role (all but subscribe, heartbeat, take/release operator, estop).
 bool needsOperator(const Command& c);
+
+// Input-stream commands a recording keeps (skeleton frames and calibration, targets, objects).
+bool isRecorded(const Command& c);
+
+inline constexpr std::size_t kMaxSkeletonPoints = 64;
 
 }  // namespace capstack::server::protocol

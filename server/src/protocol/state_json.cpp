@@ -228,12 +228,78 @@ std::string stateFrame(const Snapshot& s, std::uint64_t seq, const std::vector<s
           else w.raw("null");
         }
         w.close('}');
+        w.key("current");
+        w.open('{');
+        for (std::size_t k = 0; k < t.point_names.size(); ++k) {
+          w.key(t.point_names[k]);
+          w.vec3(t.point_current[k]);
+        }
+        w.close('}');
         break;
       case T::None: break;
     }
     w.close('}');
   }
   w.close('}');
+  if (s.skeleton.frames > 0) {
+    const SkeletonSnap& k = s.skeleton;
+    static constexpr const char* kTargetNames[SkeletonSnap::kTargets] = {"left_elbow", "left_wrist", "right_elbow", "right_wrist"};
+    w.key("skeleton");
+    w.open('{');
+    w.key("frames"); w.integer(k.frames);
+    w.key("stamp"); { char buf[32]; std::snprintf(buf, sizeof buf, "%.6f", k.stamp); w.raw(buf); }
+    w.key("received"); { char buf[32]; std::snprintf(buf, sizeof buf, "%.6f", k.received); w.raw(buf); }
+    w.key("applied"); { char buf[32]; std::snprintf(buf, sizeof buf, "%.6f", k.applied); w.raw(buf); }
+    w.key("format"); w.string(k.format);
+    w.key("source");
+    if (k.source.empty()) w.raw("null");
+    else w.string(k.source);
+    w.key("torso"); w.boolean(k.torso_valid);
+    w.key("calibrated"); w.boolean(k.calibrated);
+    w.key("joints");
+    w.open('{');
+    for (int j = 0; j < retargeting::kBodyJointCount; ++j) {
+      w.key(retargeting::toString(static_cast<retargeting::BodyJoint>(j)));
+      if (k.confidence[static_cast<std::size_t>(j)] > 0.0) w.vec3(k.keypoints[static_cast<std::size_t>(j)]);
+      else w.raw("null");
+    }
+    w.close('}');
+    w.key("confidence");
+    w.open('{');
+    for (int j = 0; j < retargeting::kBodyJointCount; ++j) {
+      w.key(retargeting::toString(static_cast<retargeting::BodyJoint>(j)));
+      w.number(k.confidence[static_cast<std::size_t>(j)]);
+    }
+    w.close('}');
+    w.key("bones");
+    w.raw(R"([["left_shoulder","right_shoulder"],["left_shoulder","left_elbow"],["left_elbow","left_wrist"],)"
+          R"(["right_shoulder","right_elbow"],["right_elbow","right_wrist"],["left_shoulder","left_hip"],)"
+          R"(["right_shoulder","right_hip"],["left_hip","right_hip"],["nose","left_ear"],["nose","right_ear"]])");
+    w.key("targets");
+    w.open('{');
+    for (int t = 0; t < SkeletonSnap::kTargets; ++t) {
+      w.key(kTargetNames[t]);
+      if (k.has_target[static_cast<std::size_t>(t)]) w.vec3(k.targets[static_cast<std::size_t>(t)]);
+      else w.raw("null");
+    }
+    w.close('}');
+    w.key("clamped");
+    w.open('{');
+    w.key("left_wrist"); w.boolean(k.clamped[1]);
+    w.key("right_wrist"); w.boolean(k.clamped[3]);
+    w.close('}');
+    w.key("gaze");
+    if (k.gaze) w.vec3(*k.gaze);
+    else w.raw("null");
+    w.key("operator_lengths");
+    w.open('{');
+    w.key("left_upper"); w.number(k.operator_lengths[0]);
+    w.key("left_fore"); w.number(k.operator_lengths[1]);
+    w.key("right_upper"); w.number(k.operator_lengths[2]);
+    w.key("right_fore"); w.number(k.operator_lengths[3]);
+    w.close('}');
+    w.close('}');
+  }
   w.key("levels");
   w.open('[');
   for (const auto& l : s.levels) {

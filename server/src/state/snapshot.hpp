@@ -4,11 +4,14 @@
 // stack changes; copying a tick into them does not allocate.
 
 #include "capstack/controller/controller.hpp"
+#include "capstack/retargeting/body_pose.hpp"
 
 #include <Eigen/Geometry>
 
+#include <array>
 #include <atomic>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -42,6 +45,24 @@ struct TaskSnap {
   std::vector<std::string> point_names;        // multi-point
   std::vector<Eigen::Vector3d> point_targets;  // multi-point
   std::vector<std::uint8_t> point_has_target;  // multi-point
+  std::vector<Eigen::Vector3d> point_current;  // multi-point: where the points are
+};
+
+// The skeleton stream as the loop last applied it (fixed size: copying it does not allocate).
+struct SkeletonSnap {
+  static constexpr int kTargets = 4;  // left_elbow, left_wrist, right_elbow, right_wrist
+  std::uint64_t frames = 0;           // frames applied since start or skeleton_clear; 0: none
+  double stamp = 0.0, received = 0.0, applied = 0.0;  // capture, arrival, applied [Unix s]
+  const char* format = "";
+  std::string source;  // capacity reserved
+  bool torso_valid = false, calibrated = false;
+  // The operator's keypoints in the robot's world (torso frames aligned, unscaled), confidence.
+  std::array<Eigen::Vector3d, retargeting::kBodyJointCount> keypoints{};
+  std::array<double, retargeting::kBodyJointCount> confidence{};
+  std::array<Eigen::Vector3d, kTargets> targets{};
+  std::array<bool, kTargets> has_target{}, clamped{};
+  std::optional<Eigen::Vector3d> gaze;
+  std::array<double, 4> operator_lengths{};  // left upper, left fore, right upper, right fore [m]
 };
 
 struct LevelSnap {
@@ -70,6 +91,7 @@ struct Snapshot {
   std::size_t object_count = 0;
   std::vector<LevelSnap> levels;
   std::vector<TaskSnap> tasks;
+  SkeletonSnap skeleton;
 };
 
 // Single-producer single-consumer triple buffer: the loop always has a buffer to write, the

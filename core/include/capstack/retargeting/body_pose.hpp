@@ -58,6 +58,14 @@ BodyPose fromKeypoints(SkeletonFormat format, std::span<const Eigen::Vector3d> p
                        std::span<const double> confidence, const AxisConvention& axes, bool mirror,
                        double capture_time);
 
+// The generic named-joint format: names as bodyJointFromName ("left_wrist", ...), each at most
+// once; joints not given are missing (confidence 0). Throws std::invalid_argument on an unknown or
+// repeated name, a size mismatch or non-finite coordinates.
+BodyPose fromNamedJoints(std::span<const std::string> names, std::span<const Eigen::Vector3d> points,
+                         std::span<const double> confidence, const AxisConvention& axes, bool mirror,
+                         double capture_time);
+std::string jointNameList();  // "nose, left_ear, ..." for error messages
+
 // Rotate a point from the source's axes into the canonical frame (and mirror it).
 Eigen::Vector3d toCanonical(const Eigen::Vector3d& p, const AxisConvention& axes, bool mirror);
 

@@ -9,8 +9,10 @@
 //   E* = S_R + R_WR · (l_upper,R / l_upper,H) · R_HWᵀ (E − S)
 //   W* = E* + R_WR · (l_fore,R / l_fore,H) · R_HWᵀ (W − E)
 // then the wrist is pulled inside a sphere of reach_fraction · (l_upper,R + l_fore,R) around S_R.
-// Points below min_confidence hold their last target; targets pass a One Euro filter and a jump
-// limit. Operator lengths come from a T-pose calibration or a running median of observed lengths.
+// (scaling "limb"; "arm" uses one ratio of whole-arm lengths per arm, "none" keeps the operator's
+// metres). Points below min_confidence hold their last target; targets pass a One Euro filter and
+// a jump limit. Operator lengths come from a T-pose calibration or a running median of observed
+// lengths. update() allocates nothing (fixed median windows), so it may run on the control thread.
 
 #include "capstack/kinematics/kinematics.hpp"
 #include "capstack/model/robot_model.hpp"
@@ -18,7 +20,7 @@
 #include "capstack/retargeting/one_euro_filter.hpp"
 
 #include <array>
-#include <deque>
+#include <vector>
 #include <optional>
 #include <string>
 
@@ -30,6 +32,10 @@ struct RobotArmLinks {
   std::string wrist = "arm_left_7_link";     // its origin is the wrist point
 };
 
+enum class Scaling { Limb, Arm, None };
+const char* toString(Scaling s);
+std::optional<Scaling> scalingFromName(std::string_view name);  // "limb", "arm", "none"
+
 struct RetargetConfig {
   std::string torso_link = "torso_2_link";
   RobotArmLinks left{"arm_left_1_link", "arm_left_4_link", "arm_left_7_link"};
@@ -39,19 +45,28 @@ struct RetargetConfig {
   OneEuroParams filter{1.5, 0.5, 1.0};
   double max_jump = 0.15;         // [m] largest target change per frame
   double reach_fraction = 0.97;   // of the robot's arm length
-  int median_window = 61;         // frames of observed lengths for the running median
+  int median_window = 61;         // frames of observed lengths for the running median (1..1000)
+  Scaling scaling = Scaling::Limb;
+  double max_velocity = 2.0;      // [m/s] bound of the feed-forward velocity estimates
 };
 
 enum class Arm { Left = 0, Right = 1 };
 
 struct ArmTargets {
   std::optional<Eigen::Vector3d> elbow, wrist;  // world frame; empty until first seen
+  // Velocity of each target from its last two updates (capture times), for feed-forward; zero
+  // after a gap of more than 0.25 s or when the point was held.
+  Eigen::Vector3d elbow_velocity = Eigen::Vector3d::Zero(), wrist_velocity = Eigen::Vector3d::Zero();
+  bool wrist_clamped = false;  // the last wrist target was pulled inside the reach sphere
 };
 
 struct RetargetOutput {
   std::array<ArmTargets, 2> arms;          // indexed by Arm
   std::optional<Eigen::Vector3d> gaze;     // a point 1 m ahead along the operator's head direction
   bool torso_valid = false;                // false: torso points below confidence, nothing updated
+  // Maps the operator's canonical points into the robot's world, unscaled, with the operator's
+  // torso frame laid onto the robot's (shoulder midpoints coincide); from the last valid torso.
+  Eigen::Isometry3d X_WH = Eigen::Isometry3d::Identity();
 };
 
 class Retargeter {
@@ -65,7 +80,8 @@ class Retargeter {
   // Use this pose (arms stretched sideways) for the operator's limb lengths from now on.
   // Throws std::invalid_argument when the arm points are below confidence.
   void calibrateTPose(const BodyPose& pose);
-  void reset();  // forget targets, filters and lengths
+  void reset();  // forget targets, filters and lengths (and the calibration)
+  bool calibrated() const { return calibrated_; }
 
   const RetargetOutput& output() const { return out_; }
   // The operator's limb lengths in use [m]: upper arm and forearm per arm (0 until observed).
@@ -78,9 +94,13 @@ class Retargeter {
     int shoulder = -1, elbow = -1, wrist = -1;
     double robot_upper = 0.0, robot_fore = 0.0;
     double human_upper = 0.0, human_fore = 0.0;  // 0 = not known yet
-    std::deque<double> upper_seen, fore_seen;
+    // Ring buffers of observed lengths (median_window each) and a scratch copy for the median.
+    std::vector<double> upper_seen, fore_seen, scratch;
+    int upper_count = 0, fore_count = 0, upper_next = 0, fore_next = 0;
     OneEuroFilter elbow_filter, wrist_filter;
+    double elbow_time = 0.0, wrist_time = 0.0;  // capture time of the last update of each target
   };
+  double observe(ArmState& arm, bool forearm, double length);
   void updateArm(ArmState& arm, ArmTargets& out, const BodyPose& pose, BodyJoint s, BodyJoint e, BodyJoint w,
                  const Eigen::Matrix3d& R_SH, const Eigen::Matrix3d& R_WR, const kinematics::KinematicsData& kin);
 

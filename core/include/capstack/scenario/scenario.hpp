@@ -6,6 +6,7 @@
 #include "capstack/collision/collision_matrix.hpp"
 #include "capstack/controller/controller.hpp"
 #include "capstack/model/robot_model.hpp"
+#include "capstack/scenario/skeleton_setup.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -24,6 +25,7 @@ struct Scenario {
   nlohmann::json stack = nlohmann::json::array();    // levels: arrays of task specs
   nlohmann::json objects = nlohmann::json::array();  // [{name, shape, position, orientation?, velocity?}]
   std::vector<std::string> notes;                    // e.g. meshes skipped when deriving capsules
+  SkeletonSetup skeleton;                            // the "skeleton" section (defaults when absent)
 };
 
 // Throws model::ModelError naming the file and field on any error.

@@ -1,0 +1,59 @@
+#pragma once
+// Skeleton teleoperation on the control thread: turns skeleton_frame commands into targets of the
+// scenario's multi-point task (and optionally a gaze task) through core's Retargeter. Runs in the
+// command-application step between ticks (the JSON parse happened on the network thread); the
+// conversion and retargeting of a frame take microseconds and allocate nothing.
+
+#include "protocol/command.hpp"
+#include "state/snapshot.hpp"
+
+#include "capstack/controller/controller.hpp"
+#include "capstack/retargeting/retargeter.hpp"
+#include "capstack/scenario/skeleton_setup.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace capstack::server {
+
+// A rejected skeleton command: protocol error code and message.
+struct SkeletonError {
+  std::string code, message;
+};
+
+class SkeletonDriver {
+ public:
+  // Throws std::invalid_argument when the setup names unknown links.
+  // `home`: the configuration "reference": "home" targets are relative to.
+  SkeletonDriver(const scenario::SkeletonSetup& setup, const model::RobotModel& model, const Eigen::VectorXd& home);
+
+  // Convert, retarget and apply one frame. `now` [Unix s]. Throws SkeletonError.
+  nlohmann::json frame(const protocol::SkeletonFrame& f, double received, double now, controller::Controller& c);
+  // "t_pose": the latest frame (at most 2 s old) gives the operator's limb lengths; "median": back
+  // to running medians of observed lengths.
+  nlohmann::json calibrate(const std::string& mode, double now);
+  // New parameters over the current ones; resets the filters (a T-pose calibration is kept).
+  nlohmann::json configure(const nlohmann::json& params, const model::RobotModel& model);
+  // Drop the skeleton's targets (the end-effector tasks take over where the robot is).
+  void clear(controller::Controller& c);
+
+  const scenario::SkeletonSetup& setup() const { return setup_; }
+  const SkeletonSnap& snap() const { return snap_; }
+
+ private:
+  void yieldTasks(controller::Controller& c) const;
+
+  scenario::SkeletonSetup setup_;
+  std::unique_ptr<retargeting::Retargeter> retargeter_;
+  kinematics::KinematicsData home_kin_;
+  std::optional<retargeting::BodyPose> last_pose_, tpose_;
+  double last_received_ = 0.0;
+  std::vector<Eigen::Vector3d> points_;  // scratch, reserved to the largest frame
+  SkeletonSnap snap_;
+};
+
+}  // namespace capstack::server

@@ -1,0 +1,87 @@
+// Browser test of the skeleton overlay (web/src/skeleton_overlay.js) against the real server: a
+// second client in the page streams skeleton frames; the dashboard shows the operator's joints,
+// the robot-point → target lines and the stream's status, and clears them on skeleton_clear.
+//   node --test tests/browser/skeleton.test.mjs
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { startServer, launchBrowser } from './server.mjs';
+
+let server, browser, page;
+const consoleErrors = [];
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+async function until(fn, what, timeout = 15000) {
+  const t0 = Date.now();
+  for (;;) {
+    const v = await fn();
+    if (v) return v;
+    if (Date.now() - t0 > timeout) throw new Error(`timed out waiting for ${what}`);
+    await sleep(50);
+  }
+}
+
+before(async () => {
+  server = await startServer();
+  browser = await launchBrowser();
+  page = browser.context.pages()[0] || (await browser.context.newPage());
+  page.on('console', (m) => { if (m.type() === 'error') consoleErrors.push(m.text()); });
+  page.on('pageerror', (e) => consoleErrors.push(`pageerror: ${e.message}`));
+  await page.goto(server.url, { waitUntil: 'load' });
+  await until(() => page.evaluate(() => window.capstack && window.capstack.ready()), 'the dashboard to be ready', 20000);
+});
+
+after(async () => {
+  if (browser) await browser.close();
+  if (server) assert.equal(await server.stop(), 0, 'server exits cleanly on SIGTERM');
+});
+
+// In the page: a teleop client of its own that takes the role, streams `frames` skeleton frames
+// (generic named joints, left arm forward) at 30 Hz, then optionally clears.
+function stream(frames, clear) {
+  return page.evaluate(({ frames, clear }) => new Promise((resolve, reject) => {
+    const ws = new WebSocket(`ws://${location.host}/ws`);
+    let id = 0, acked = 0, expected = 0;
+    const send = (type, f = {}) => { expected++; ws.send(JSON.stringify({ type, id: ++id, ...f })); };
+    const joints = {
+      nose: [0.1, 0, 1.6], left_ear: [0, 0.07, 1.57], right_ear: [0, -0.07, 1.57],
+      left_shoulder: [0, 0.2, 1.4], right_shoulder: [0, -0.2, 1.4], left_hip: [0, 0.12, 0.9], right_hip: [0, -0.12, 0.9],
+      left_elbow: [0.3, 0.2, 1.4], left_wrist: [0.55, 0.2, 1.4], right_elbow: [0, -0.2, 1.1], right_wrist: [0.05, -0.2, 0.85],
+    };
+    ws.onopen = async () => {
+      send('take_operator');
+      const t0 = Date.now() / 1000;
+      for (let i = 0; i < frames; i++) {
+        send('skeleton_frame', { format: 'joints', stamp: t0 + i / 30, joints });
+        await new Promise((r) => setTimeout(r, 33));
+      }
+      if (clear) send('skeleton_clear');
+      send('release_operator');
+    };
+    ws.onmessage = (e) => {
+      const m = JSON.parse(e.data);
+      if (m.type === 'error') reject(new Error(JSON.stringify(m)));
+      if (m.type === 'ack' && ++acked === expected && acked > frames) { ws.close(); resolve(acked); }
+    };
+    setTimeout(() => reject(new Error(`only ${acked} acks`)), 20000);
+  }), { frames, clear });
+}
+
+test('a skeleton stream shows the operator, the target lines and the stream status', async () => {
+  assert.equal(await page.textContent('#skeleton-status'), 'no stream');
+  const done = stream(45, false);
+  await until(async () => /joints, live/.test(await page.textContent('#skeleton-status')), 'the skeleton status live');
+  await until(() => page.evaluate(() => window.capstack.skeletonLines() === 4), 'four robot-point → target lines');
+  await until(async () => /joints · \d+ frames · median lengths/.test(await page.textContent('#skeleton-detail')), 'the stream detail');
+  await done;
+  const targets = await page.evaluate(() => window.capstack.targetNames());
+  assert.ok(targets.includes('skeleton/left_wrist'), `skeleton targets drawn: ${targets}`);
+  const s = await page.evaluate(() => window.capstack.lastState());
+  assert.ok(s.targets.skeleton.points.left_wrist[0] > 0.4, 'the left wrist target is in front of the robot');
+  assert.deepEqual(consoleErrors, []);
+});
+
+test('skeleton_clear removes the overlay', async () => {
+  await stream(3, true);
+  await until(() => page.evaluate(() => window.capstack.skeletonLines() === 0), 'no target lines');
+  await until(async () => (await page.textContent('#skeleton-detail')) === '', 'no stream detail');
+  assert.deepEqual(consoleErrors, []);
+});
