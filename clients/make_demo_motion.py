@@ -59,42 +59,34 @@ def blend(a, b, u):
     return (norm(lerp(norm(a[0]), norm(b[0]), u)), norm(lerp(norm(a[1]), norm(b[1]), u)))
 
 
+# The motion: (duration [s], left arm posture at the end, right arm posture at the end); each
+# step blends smoothly from the previous postures. Transitions take 1.5-2.5 s so that the robot's
+# joint velocity limits (2 rad/s) can follow; the wave and the claps are faster (small motions).
+STEPS = [(1.0, T_POSE, T_POSE), (1.5, T_POSE, T_POSE),      # T-pose: calibration at 1.5 s
+         (1.5, REST, REST),
+         (2.5, REST, WAVE_OUT)]                              # right hand up, then wave at 1.5 Hz
+STEPS += [(1 / 3, REST, WAVE_IN if i % 2 == 0 else WAVE_OUT) for i in range(6)]
+STEPS += [(2.5, REST, REST), (0.5, REST, REST),
+          (1.5, ACROSS, REST), (0.5, ACROSS, REST),          # left hand across to the right
+          (2.0, REST, ACROSS), (0.5, REST, ACROSS),          # and the right hand across
+          (1.5, FRONT, FRONT)]                               # hands in front, clap at 1.5 Hz
+STEPS += [(1 / 3, CLAP if i % 2 == 0 else FRONT, CLAP if i % 2 == 0 else FRONT) for i in range(8)]
+STEPS += [(1.5, CROSS, CROSS), (1.0, CROSS, CROSS),          # cross the arms
+          (1.5, REST, REST), (1.0, REST, REST)]
+DURATION = sum(d for d, _, _ in STEPS)
+
+
 def segments(t):
     """(left posture, right posture as if it were a left arm) at time t [s]."""
-    keys = []  # (start, end, left_from, left_to, right_from, right_to)
-
-    def seg(t0, t1, l0, l1, r0, r1):
-        keys.append((t0, t1, l0, l1, r0, r1))
-
-    seg(0.0, 1.0, REST, T_POSE, REST, T_POSE)
-    seg(1.0, 2.5, T_POSE, T_POSE, T_POSE, T_POSE)               # hold: calibration at 1.5 s
-    seg(2.5, 3.5, T_POSE, REST, T_POSE, REST)
-    seg(3.5, 5.0, REST, REST, REST, WAVE_OUT)                   # right hand up
-    for i in range(6):                                          # wave, 1.5 Hz
-        a, b = (WAVE_OUT, WAVE_IN) if i % 2 == 0 else (WAVE_IN, WAVE_OUT)
-        seg(5.0 + i / 3, 5.0 + (i + 1) / 3, REST, REST, a, b)
-    seg(7.0, 8.5, REST, REST, WAVE_OUT, REST)
-    seg(8.5, 9.5, REST, REST, REST, REST)
-    seg(9.5, 10.5, REST, ACROSS, REST, REST)                     # left hand across to the right
-    seg(10.5, 11.0, ACROSS, ACROSS, REST, REST)
-    seg(11.0, 12.0, ACROSS, REST, REST, ACROSS)                 # and the right hand across
-    seg(12.0, 13.0, REST, REST, ACROSS, ACROSS)
-    seg(13.0, 14.5, REST, FRONT, ACROSS, FRONT)
-    for i in range(8):                                          # clap, 1.5 Hz
-        a, b = (FRONT, CLAP) if i % 2 == 0 else (CLAP, FRONT)
-        seg(14.5 + i / 3, 14.5 + (i + 1) / 3, a, b, a, b)
-    seg(14.5 + 8 / 3, 18.5, FRONT, CROSS, FRONT, CROSS)         # cross the arms
-    seg(18.5, 19.5, CROSS, CROSS, CROSS, CROSS)
-    seg(19.5, 21.0, CROSS, REST, CROSS, REST)
-    seg(21.0, 22.0, REST, REST, REST, REST)
-    for t0, t1, l0, l1, r0, r1 in keys:
-        if t0 <= t < t1:
-            u = (t - t0) / (t1 - t0)
-            return blend(l0, l1, u), blend(r0, r1, u)
-    return REST, REST
+    t0, left, right = 0.0, REST, REST
+    for d, l1, r1 in STEPS:
+        if t < t0 + d:
+            u = (t - t0) / d
+            return blend(left, l1, u), blend(right, r1, u)
+        t0, left, right = t0 + d, l1, r1
+    return left, right
 
 
-DURATION = 22.0
 
 
 def landmarks(t):

@@ -654,7 +654,7 @@ class BadInputTest(ServerTest):
             self.assertEqual(m["code"], "message_too_large")
             self.assertEqual((await c.call({"type": "heartbeat", "id": "alive"}))["type"], "ack")
             after = json.loads(self.server.get("/api/model")[2])
-            self.assertEqual(before["stack"][2][0]["target"], after["stack"][2][0]["target"])
+            self.assertEqual(before["stack"][3][0]["target"], after["stack"][3][0]["target"])
             self.assertEqual(before["pairs"], after["pairs"])
             # Far beyond the hard limit the connection is closed with 1009.
             big = await Client.connect(self.server)

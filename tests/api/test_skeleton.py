@@ -265,8 +265,8 @@ class SkeletonDemoTest(SkeletonServerTest):
     """The demo motion through clients/replay.py; an observer records every state frame."""
 
     SPEED = 1.0
-    TOLERANCE = 0.05      # [m] wrist tracking error where no collision constraint acts (90th percentile)
-    MAX_ERROR = 0.15      # [m] largest such error (lag in the fastest moves; measured 86 mm)
+    TOLERANCE = 0.03      # [m] wrist tracking error where no collision constraint acts (90th percentile; measured 10 mm)
+    MAX_ERROR = 0.08      # [m] largest such error (lag in the fastest moves; measured 30 mm)
 
     def test_demo_motion(self):
         async def body():
@@ -295,7 +295,9 @@ class SkeletonDemoTest(SkeletonServerTest):
             self.assertEqual(proc.returncode, 0, out.decode())
             sk = [s for s in states if "skeleton" in s]
             self.assertGreater(len(sk), 200, "state frames during the replay")
-            self.assertEqual(sk[-1]["skeleton"]["frames"], 660)
+            with open(DEMO) as f:
+                frames = sum('"skeleton_frame"' in line for line in f)
+            self.assertEqual(sk[-1]["skeleton"]["frames"], frames)
             self.assertTrue(sk[-1]["skeleton"]["calibrated"], "the recording calibrates on its T-pose")
             # 1. Self-collision: every evaluated self pair keeps d >= d_s - 1 mm.
             min_margin, worst = 1.0, None
@@ -390,7 +392,7 @@ class SkeletonRecordTest(SkeletonServerTest):
         status, _, body = self.server.get("/api/state")
         state = json.loads(body)
         self.assertEqual(state["skeleton"]["frames"], 15)
-        self.assertEqual(state["objects"][0]["name"], "ball")
+        self.assertIn("ball", [o["name"] for o in state["objects"]])
         # A broken recording: replay.py says where and fails.
         bad = os.path.join(self.dir.name, "bad.jsonl")
         with open(bad, "w") as f:

@@ -1,6 +1,7 @@
 // Browser test of the skeleton overlay (web/src/skeleton_overlay.js) against the real server: a
 // second client in the page streams skeleton frames; the dashboard shows the operator's joints,
-// the robot-point → target lines and the stream's status, and clears them on skeleton_clear.
+// the robot-point → target lines, the gaze ray and the stream's status, and clears them on
+// skeleton_clear.
 //   node --test tests/browser/skeleton.test.mjs
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -39,7 +40,7 @@ after(async () => {
 function stream(frames, clear) {
   return page.evaluate(({ frames, clear }) => new Promise((resolve, reject) => {
     const ws = new WebSocket(`ws://${location.host}/ws`);
-    let id = 0, acked = 0, expected = 0;
+    let id = 0, acked = 0, expected = 0, allSent = false;
     const send = (type, f = {}) => { expected++; ws.send(JSON.stringify({ type, id: ++id, ...f })); };
     const joints = {
       nose: [0.1, 0, 1.6], left_ear: [0, 0.07, 1.57], right_ear: [0, -0.07, 1.57],
@@ -55,11 +56,12 @@ function stream(frames, clear) {
       }
       if (clear) send('skeleton_clear');
       send('release_operator');
+      allSent = true;
     };
     ws.onmessage = (e) => {
       const m = JSON.parse(e.data);
       if (m.type === 'error') reject(new Error(JSON.stringify(m)));
-      if (m.type === 'ack' && ++acked === expected && acked > frames) { ws.close(); resolve(acked); }
+      if (m.type === 'ack' && ++acked === expected && allSent) { ws.close(); resolve(acked); }
     };
     setTimeout(() => reject(new Error(`only ${acked} acks`)), 20000);
   }), { frames, clear });
@@ -69,7 +71,8 @@ test('a skeleton stream shows the operator, the target lines and the stream stat
   assert.equal(await page.textContent('#skeleton-status'), 'no stream');
   const done = stream(45, false);
   await until(async () => /joints, live/.test(await page.textContent('#skeleton-status')), 'the skeleton status live');
-  await until(() => page.evaluate(() => window.capstack.skeletonLines() === 4), 'four robot-point → target lines');
+  // Four robot-point → target lines (elbows, wrists) and the gaze ray (the frame has nose and ears).
+  await until(() => page.evaluate(() => window.capstack.skeletonLines() === 5), 'four target lines and the gaze ray');
   await until(async () => /joints · \d+ frames · median lengths/.test(await page.textContent('#skeleton-detail')), 'the stream detail');
   await done;
   const targets = await page.evaluate(() => window.capstack.targetNames());
