@@ -6,6 +6,7 @@
 
 #include <boost/asio/post.hpp>
 
+#include <chrono>
 #include <cstring>
 
 namespace capstack::foxglove {
@@ -299,6 +300,9 @@ void FoxgloveSession::handleBinary(std::string_view data) {
   auto& message = std::get<protocol::Message>(parsed);
   if (std::holds_alternative<protocol::Subscribe>(message.command))
     return status(kError, topic + ": subscribe is the native protocol's; subscribe to Foxglove channels instead");
+  message.received = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+  if (!hub_.options().record.empty() && protocol::isRecorded(message.command))
+    message.raw = std::make_shared<const std::string>(*command);  // --record keeps Foxglove input too
   const std::string type = message.type;
   if (!hub_.loop().submit(id_, std::move(message))) status(kError, topic + ": " + type + " refused (busy): the control loop's command queue is full");
 }
