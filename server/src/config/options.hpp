@@ -28,6 +28,7 @@ struct ServerOptions {
   std::size_t max_image_bytes = 8 * 1024 * 1024;  // a posted camera image
   std::string camera_source;  // --camera: a V4L2 device (number or /dev/videoN) or a video file
   std::string camera_name;    // --camera-name: the scenario camera it is; default the first one
+  std::string record;  // --record FILE: accepted input streams as a JSON-lines recording
 };
 
 // Throws std::invalid_argument with a message naming the flag or config key. Sets `help` for

@@ -6,6 +6,7 @@
 
 #include "loop/robot.hpp"
 #include "perception/marker_frame.hpp"
+#include "loop/skeleton_driver.hpp"
 #include "protocol/command.hpp"
 #include "state/metrics.hpp"
 #include "state/snapshot.hpp"
@@ -36,6 +37,8 @@ struct Outgoing {
   SharedText text;
 };
 
+class Recorder;
+
 struct LoopOptions {
   double rate = 500.0;          // Hz
   double stream_rate = 60.0;    // Hz
@@ -48,6 +51,7 @@ struct LoopOptions {
   int realtime_priority = 0;
   bool token_required = false;
   std::string token;
+  Recorder* recorder = nullptr;  // --record: accepted input-stream commands go here
 };
 
 class ControlLoop {
@@ -166,6 +170,8 @@ class ControlLoop {
   std::vector<CameraSnap> cameras_;
   std::vector<TrackedSnap> tracked_;
   std::vector<std::string> became_stale_;
+  double received_ = 0.0;  // arrival [Unix s] of the command being applied
+  SkeletonDriver skeleton_;
 };
 
 }  // namespace capstack::server
