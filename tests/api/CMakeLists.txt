@@ -1,42 +1,32 @@
 # Scripted API tests: each test starts the real capstack-server on a free port and talks to it
-# over HTTP and WebSocket (Debian's python3-websockets).
+# over HTTP and WebSocket (Debian's python3-websockets). One ctest test per unittest class.
 enable_testing()
 find_program(CAPSTACK_SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT CAPSTACK_SYSTEM_PYTHON3)
   find_program(CAPSTACK_SYSTEM_PYTHON3 python3 REQUIRED)
 endif()
-set(CAPSTACK_API_TESTS Http Static Origin Hello Commands Stack Pairs Objects Roles Safety Backpressure BadInput Shutdown)
-foreach(group ${CAPSTACK_API_TESTS})
-  add_test(NAME api.${group}
-    COMMAND ${CAPSTACK_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_server.py ${group}Test
-    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-  set_tests_properties(api.${group} PROPERTIES TIMEOUT 180
-    ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
-endforeach()
 
+# capstack_api_tests(SCRIPT test_x.py [PREFIX P] [TIMEOUT s] GROUPS A B ...): ctest test api.<P><A>
+# runs class <P><A>Test of the script.
+function(capstack_api_tests)
+  cmake_parse_arguments(ARG "" "SCRIPT;PREFIX;TIMEOUT" "GROUPS" ${ARGN})
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 180)
+  endif()
+  foreach(group ${ARG_GROUPS})
+    add_test(NAME api.${ARG_PREFIX}${group}
+      COMMAND ${CAPSTACK_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/${ARG_SCRIPT} ${ARG_PREFIX}${group}Test
+      WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+    set_tests_properties(api.${ARG_PREFIX}${group} PROPERTIES TIMEOUT ${ARG_TIMEOUT}
+      ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_TAG_SEQUENCE=$<TARGET_FILE:capstack-tag-sequence>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  endforeach()
+endfunction()
+
+capstack_api_tests(SCRIPT test_server.py
+  GROUPS Http Static Origin Hello Commands Stack Pairs Objects Roles Safety Backpressure BadInput Shutdown)
 # State-frame fields for visualisers (link poses, object slots).
-foreach(group Links ObjectSlot)
-  add_test(NAME api.${group}
-    COMMAND ${CAPSTACK_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_state_frames.py ${group}Test
-    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-  set_tests_properties(api.${group} PROPERTIES TIMEOUT 180
-    ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
-endforeach()
-
-# Marker perception end to end (tests/api/test_markers.py): frames rendered by capstack-tag-sequence.
-foreach(group Markers MarkersToken)
-  add_test(NAME api.${group}
-    COMMAND ${CAPSTACK_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_markers.py ${group}Test
-    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-  set_tests_properties(api.${group} PROPERTIES TIMEOUT 300
-    ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_TAG_SEQUENCE=$<TARGET_FILE:capstack-tag-sequence>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
-endforeach()
-# Skeleton teleoperation end to end (tests/api/test_skeleton.py); the demo replay takes ~25 s.
-set(CAPSTACK_SKELETON_TESTS Formats BadInput Drop Demo Record)
-foreach(group ${CAPSTACK_SKELETON_TESTS})
-  add_test(NAME api.Skeleton${group}
-    COMMAND ${CAPSTACK_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_skeleton.py Skeleton${group}Test
-    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-  set_tests_properties(api.Skeleton${group} PROPERTIES TIMEOUT 240
-    ENVIRONMENT "CAPSTACK_SERVER=$<TARGET_FILE:capstack-server>;CAPSTACK_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
-endforeach()
+capstack_api_tests(SCRIPT test_state_frames.py GROUPS Links ObjectSlot)
+# Marker perception end to end: frames rendered by capstack-tag-sequence.
+capstack_api_tests(SCRIPT test_markers.py TIMEOUT 300 GROUPS Markers MarkersToken)
+# Skeleton teleoperation end to end; the demo replay takes ~25 s.
+capstack_api_tests(SCRIPT test_skeleton.py PREFIX Skeleton TIMEOUT 240 GROUPS Formats BadInput Drop Demo Record)
