@@ -16,6 +16,7 @@ fail() { echo "runtime check FAILED: $*" >&2; exit 1; }
 [ "$(id -u)" = 0 ] || fail "needs root (chroot)"
 command -v debootstrap >/dev/null || fail "needs debootstrap (apt-get install debootstrap)"
 if [ -z "$target" ]; then target="$(mktemp -d "${TMPDIR:-/tmp}/capstack-runtime.XXXXXX")"; fi
+chmod 755 "$target"   # the image's user must reach /
 pid=""
 cleanup() {
   [ -n "$pid" ] && kill "$pid" 2>/dev/null && wait "$pid" 2>/dev/null
@@ -35,9 +36,10 @@ base="$(du -sx --block-size=1M "$target" | cut -f1)"
 echo "== runtime check: stage and install the runtime packages"
 rm -rf "$target/opt/capstack"
 "$root/docker/stage.sh" "$build" "$target/opt/capstack" >/dev/null
-chroot "$target" apt-get update -qq
-chroot "$target" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-  $(cat "$target/opt/capstack/runtime-packages.txt") $("$root/scripts/packages.sh" runtime) >/dev/null
+{ chroot "$target" apt-get update -qq &&
+  chroot "$target" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+    $(cat "$target/opt/capstack/runtime-packages.txt") $("$root/scripts/packages.sh" runtime); } > "$target/tmp/apt.log" 2>&1 ||
+  { tail -n 20 "$target/tmp/apt.log"; fail "installing the runtime packages"; }
 rm -rf "$target"/var/cache/apt/archives/*.deb "$target"/var/lib/apt/lists/*
 chroot "$target" id capstack >/dev/null 2>&1 ||
   chroot "$target" useradd --system --uid 10001 --user-group --home-dir /opt/capstack --shell /usr/sbin/nologin capstack 2>/dev/null
