@@ -8,37 +8,21 @@ import { spawnSync } from 'node:child_process';
 import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
-import { startServer, launchBrowser, root } from './server.mjs';
+import { openDashboard, until, root } from './server.mjs';
 
-let server, browser, page, dir;
-const consoleErrors = [];
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-async function until(fn, what, timeout = 20000) {
-  const t0 = Date.now();
-  for (;;) {
-    const v = await fn();
-    if (v) return v;
-    if (Date.now() - t0 > timeout) throw new Error(`timed out waiting for ${what}`);
-    await sleep(100);
-  }
-}
+let session, server, page, dir, consoleErrors;
 
 before(async () => {
   const tool = process.env.CAPSTACK_TAG_SEQUENCE || path.join(root, 'build/release/bin/capstack-tag-sequence');
   dir = fs.mkdtempSync(path.join(os.tmpdir(), 'capstack-camera-'));
   const r = spawnSync(tool, ['--scenario', path.join(root, 'models/reemh/scenario.json'), '--camera', 'front', '--out', dir, '--frames', '2']);
   assert.equal(r.status, 0, `capstack-tag-sequence: ${r.stderr}`);
-  server = await startServer();
-  browser = await launchBrowser();
-  page = browser.context.pages()[0] || (await browser.context.newPage());
-  page.on('pageerror', (e) => consoleErrors.push(`pageerror: ${e.message}`));
-  await page.goto(server.url, { waitUntil: 'load' });
-  await until(() => page.evaluate(() => window.capstack && window.capstack.ready()), 'the dashboard to be ready');
+  session = await openDashboard();
+  ({ server, page, errors: consoleErrors } = session);
 });
 
 after(async () => {
-  if (browser) await browser.close();
-  if (server) await server.stop();
+  if (session) await session.close();
   if (dir) fs.rmSync(dir, { recursive: true, force: true });
 });
 
@@ -50,7 +34,7 @@ test('a posted camera frame is shown with its detected tag outlined', async () =
   const stats = await until(async () => {
     const s = await page.evaluate(() => window.capstackCamera.stats());
     return s.drawn > 0 && s.tags === 1 ? s : null;
-  }, 'the camera view to draw the frame');
+  }, 'the camera view to draw the frame', 20000);
   assert.equal(stats.camera, 'front');
   assert.deepEqual([stats.width, stats.height], [640, 480]);
   assert.match(await page.textContent('#camera-status'), /front 640×480, frame 1, 1 tag/);

@@ -6,43 +6,23 @@ import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
 import path from 'node:path';
-import { startServer, launchBrowser, artifacts } from './server.mjs';
+import { startServer, openDashboard, sleep, until as untilFor, artifacts } from './server.mjs';
 
-let server, browser, page;
-const consoleErrors = [];
-
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-async function until(fn, what, timeout = 10000) {
-  const t0 = Date.now();
-  for (;;) {
-    const v = await fn();
-    if (v) return v;
-    if (Date.now() - t0 > timeout) throw new Error(`timed out waiting for ${what}`);
-    await sleep(50);
-  }
-}
+let session, server, page, consoleErrors;
+const until = (fn, what, timeout = 10000) => untilFor(fn, what, timeout);
 const state = () => page.evaluate(() => window.capstack.lastState());
 const maxAbsDiff = (a, b) => a.reduce((m, x, i) => Math.max(m, Math.abs(x - b[i])), 0);
 
 before(async () => {
-  fs.mkdirSync(artifacts, { recursive: true });
-  server = await startServer();
-  browser = await launchBrowser();
-  page = browser.context.pages()[0] || (await browser.context.newPage());
-  page.on('console', (m) => { if (m.type() === 'error') consoleErrors.push(m.text()); });
-  page.on('pageerror', (e) => consoleErrors.push(`pageerror: ${e.message}`));
-  page.on('requestfailed', (r) => consoleErrors.push(`request failed: ${r.url()}`));
-  await page.goto(server.url, { waitUntil: 'load' });
-  await until(() => page.evaluate(() => window.capstack && window.capstack.ready()), 'the dashboard to be ready', 20000);
+  session = await openDashboard({ readyTimeout: 20000 });
+  ({ server, page, errors: consoleErrors } = session);
 });
 
 after(async () => {
-  if (browser) await browser.close();
-  if (server) {
-    const code = await server.stop();
-    if (process.env.CAPSTACK_TEST_VERBOSE) console.log(server.log());
-    assert.equal(code, 0, 'server exits cleanly on SIGTERM');
-  }
+  session.server = server; // restarted by the reconnection test
+  const code = await session.close();
+  if (process.env.CAPSTACK_TEST_VERBOSE) console.log(server.log());
+  assert.equal(code, 0, 'server exits cleanly on SIGTERM');
 });
 
 test('the page loads without console errors', async () => {
@@ -296,20 +276,25 @@ test('the stack panel pushes, moves, edits and pops tasks like the SoT', async (
 test('the collision matrix toggles a pair and edits its parameters', async () => {
   const m0 = await model();
   const pair = m0.pairs.find((p) => p.b !== null && p.enabled);
-  let c = await page.evaluate((i) => window.capstack.matrixCell(i), pair.index);
+  const c = await page.evaluate((i) => window.capstack.matrixCell(i), pair.index);
   assert.ok(c, 'the pair has a cell');
-  await page.keyboard.down('Shift');
-  await page.mouse.click(c.x, c.y);
-  await page.keyboard.up('Shift');
+  // Clicked relative to the canvas where it is at the time of the click (playwright waits for it
+  // to be stable): the panels above it may change height with the state frames.
+  const cell = { position: { x: c.offsetX, y: c.offsetY } };
+  await page.locator('#matrix').click({ ...cell, modifiers: ['Shift'] });
   await until(async () => (await model()).pairs.find((p) => p.index === pair.index).enabled === false, 'the pair disabled');
-  c = await page.evaluate((i) => window.capstack.matrixCell(i), pair.index);
-  await page.mouse.click(c.x, c.y);
+  await page.locator('#matrix').click(cell);
   await until(() => page.isVisible('#pair-editor'), 'the pair editor');
   assert.equal(await page.textContent('#pe-name'), pair.name);
   await until(async () => !(await page.isChecked('#pe-enabled')), 'the editor to show it disabled');
   await page.check('#pe-enabled');
   await page.fill('#pe-ds', '0.05');
   await page.fill('#pe-di', '0.2');
+  // Ticking "enabled" sent enable_pair; its pair_updated event reloads the model while the user
+  // types. The typed values must survive that reload (they did not: the flake of this test).
+  await until(async () => (await model()).pairs.find((p) => p.index === pair.index).enabled, 'the pair enabled');
+  await sleep(500);
+  assert.equal(await page.inputValue('#pe-ds'), '0.05', 'the typed d_s survives a model reload');
   await page.click('#pe-apply');
   await until(async () => {
     const p = (await model()).pairs.find((x) => x.index === pair.index);

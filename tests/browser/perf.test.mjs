@@ -13,138 +13,83 @@ import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
 import path from 'node:path';
-import { startServer, launchBrowser, artifacts } from './server.mjs';
+import { openDashboard, sleep, artifacts } from './server.mjs';
+import { fullMatrix, dragTarget, pushAndPop, heapAfterGc } from './workload.mjs';
 
 const SECONDS = Number(process.env.CAPSTACK_PERF_SECONDS || 60);
-const FRAME_BUDGET_MS = 8;  // mean JS per animation frame (state → buffers + render submission)
+const FRAME_BUDGET_MS = 8;  // mean JS per rendered frame (state → buffers + render submission)
 const APPLY_BUDGET_MS = 4;  // of which: applying a state frame to the scene's buffers
 const OTHER_BUDGET_MS = 6;  // app JS outside animation frames (messages, plots, panels) per 1/60 s
+const SAMPLE_SECONDS = Number(process.env.CAPSTACK_PERF_SAMPLE_SECONDS || Math.max(15, SECONDS / 20));
+const PUSH_SECONDS = 10;   // a task pushed and popped this often (its gizmo created and disposed)
 const HEAP_GROWTH_LIMIT = 2 * 1024 * 1024; // bytes, after GC, over the measured session
 
-let server, browser, page, cdp;
-const consoleErrors = [];
+let session, page, cdp, consoleErrors;
 const report = { seconds: SECONDS };
-
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-async function until(fn, what, timeout = 15000) {
-  const t0 = Date.now();
-  for (;;) {
-    const v = await fn();
-    if (v) return v;
-    if (Date.now() - t0 > timeout) throw new Error(`timed out waiting for ${what}`);
-    await sleep(100);
-  }
-}
+const sample = (t, h, p) => ({ t: Math.round(t), heapMB: h.used / 1e6, nodes: h.nodes, listeners: h.listeners,
+  geometries: p.geometries, textures: p.textures, programs: p.programs, calls: p.calls, fps: p.fps, workMs: p.work.mean });
+const fmt = (x) => `t ${x.t} s: heap ${x.heapMB.toFixed(2)} MB, DOM ${x.nodes}, listeners ${x.listeners}, ` +
+  `geometries ${x.geometries}, textures ${x.textures}, programs ${x.programs}, ${x.fps.toFixed(1)} fps, JS ${x.workMs.toFixed(2)} ms/frame`;
 const perf = () => page.evaluate(() => window.capstack.perf());
-async function heap() {
-  await cdp.send('HeapProfiler.collectGarbage');
-  await sleep(200);
-  await cdp.send('HeapProfiler.collectGarbage');
-  const { usedSize } = await cdp.send('Runtime.getHeapUsage');
-  const { nodes, jsEventListeners } = await cdp.send('Memory.getDOMCounters');
-  return { used: usedSize, nodes, listeners: jsEventListeners };
-}
-
-/** Sends commands over a second WebSocket (in the page) one at a time; resolves with the replies. */
-const commands = (cmds) => page.evaluate((cmds) => new Promise((resolve, reject) => {
-  const ws = new WebSocket(`ws://${location.host}/ws`);
-  const replies = [];
-  const next = () => {
-    if (replies.length === cmds.length) { ws.close(); resolve(replies); return; }
-    ws.send(JSON.stringify({ id: replies.length + 1, ...cmds[replies.length] }));
-  };
-  ws.onopen = next;
-  ws.onmessage = (e) => {
-    const m = JSON.parse(e.data);
-    if (m.type !== 'ack' && m.type !== 'error') return;
-    if (m.type === 'error') { reject(new Error(`${cmds[replies.length].type}: ${m.message}`)); ws.close(); return; }
-    replies.push(m);
-    next();
-  };
-  setTimeout(() => reject(new Error(`only ${replies.length} of ${cmds.length} replies`)), 60000);
-}), cmds);
-
-async function dragTarget(dx, dy) {
-  const p = await page.evaluate(() => window.capstack.targetScreen('left_wrist'));
-  if (!p || !p.visible) return;
-  await page.mouse.move(p.x, p.y);
-  await page.mouse.down();
-  for (let k = 1; k <= 10; k++) { await page.mouse.move(p.x + dx * k, p.y + dy * k); await sleep(40); }
-  await page.mouse.up();
-}
+const heap = () => heapAfterGc(cdp);
 
 before(async () => {
-  fs.mkdirSync(artifacts, { recursive: true });
-  server = await startServer({ extra: ['--max-commands-per-second', '5000'] });
-  browser = await launchBrowser();
-  page = browser.context.pages()[0] || (await browser.context.newPage());
-  page.on('console', (m) => { if (m.type() === 'error') consoleErrors.push(m.text()); });
-  page.on('pageerror', (e) => consoleErrors.push(`pageerror: ${e.message}`));
-  await page.goto(server.url, { waitUntil: 'load' });
-  await until(() => page.evaluate(() => window.capstack && window.capstack.ready()), 'the dashboard to be ready', 30000);
+  session = await openDashboard({ server: { extra: ['--max-commands-per-second', '5000'] } });
+  ({ page, errors: consoleErrors } = session);
   cdp = await page.context().newCDPSession(page);
 });
 
 after(async () => {
-  if (browser) await browser.close();
-  if (server) assert.equal(await server.stop(), 0, 'server exits cleanly');
+  if (session) assert.equal(await session.close(), 0, 'server exits cleanly');
 });
 
 test('the full collision matrix: every pair of the bundled robot evaluated and drawn', async () => {
-  const model = await (await fetch(new URL('api/model', server.url))).json();
-  // Fill every object slot, then widen every pair's influence distance so that no pair is culled.
-  const objects = [];
-  for (let k = 0; k < model.object_capacity; k++) {
-    const a = (2 * Math.PI * k) / model.object_capacity;
-    objects.push({ type: 'set_object', name: `obstacle${k}`, position: [0.9 * Math.cos(a), 0.9 * Math.sin(a), 0.6 + 0.1 * k],
-      shape: k % 2 ? { type: 'box', size: [0.1, 0.15, 0.2] } : { type: 'sphere', radius: 0.06 } });
-  }
-  const acks = await commands([{ type: 'take_operator' }, ...objects]);
-  const nameOfSlot = new Map(acks.slice(1).map((a, k) => [a.slot, objects[k].name]));
-  const widen = model.pairs.map((p) => ({ type: 'update_pair', a: p.a, b: p.b ?? nameOfSlot.get(p.object_slot), params: { d_i: 4.0 } }));
-  await commands([{ type: 'take_operator' }, ...widen, { type: 'release_operator' }]);
-  const s = await until(async () => {
-    const st = await page.evaluate(() => window.capstack.lastState());
-    return st.pairs.length === model.pairs.length ? st : null;
-  }, 'every pair evaluated');
-  assert.equal(s.objects.length, model.object_capacity);
-  await until(async () => (await page.evaluate(() => window.capstack.pairLineCount())) === model.pairs.length, 'a line per pair');
+  const { model, state } = await fullMatrix(page, session.server.url);
+  assert.equal(state.objects.length, model.object_capacity);
   report.pairs = model.pairs.length;
   report.capsules = model.capsules.length;
   report.links = model.links.length;
-  // The operator's view: link frames on, holding the role (heartbeats, target streaming).
-  await page.check('#opt-frames');
-  await page.click('#btn-operator');
-  await until(() => page.evaluate(() => window.capstack.role() === 'operator'), 'the operator role');
 });
 
-test(`a ${SECONDS} s session: per-frame JS well inside 16 ms, no memory growth`, { timeout: (SECONDS + 120) * 1000 }, async () => {
-  // Warm up: the first drag uploads the gizmo's parts; plots' ring buffers and the event log fill.
-  await dragTarget(-3, -2);
+test(`a ${SECONDS} s session: per-frame JS well inside 16 ms, no memory growth`, { timeout: (SECONDS + 180) * 1000 }, async () => {
+  // Warm up: the first drag and the first pushed task upload the gizmos' parts and programs; the
+  // plots' ring buffers and the event log fill.
+  await dragTarget(page, -3, -2);
+  await pushAndPop(page, 'probe');
   await sleep(8000);
   const h0 = await heap();
   const p0 = await perf();
   const t0 = Date.now();
-  let k = 0;
+  const timeline = [sample(0, h0, p0)];
+  let k = 0, pushes = 0, nextSample = SAMPLE_SECONDS, nextPush = PUSH_SECONDS;
   while (Date.now() - t0 < SECONDS * 1000) {
-    await dragTarget(k % 2 ? 3 : -3, k % 2 ? 2 : -2);
+    await dragTarget(page, k % 2 ? 3 : -3, k % 2 ? 2 : -2);
     k++;
+    const t = (Date.now() - t0) / 1000;
+    if (t >= nextPush) { await pushAndPop(page, `probe${pushes % 2}`); pushes++; nextPush += PUSH_SECONDS; }
+    if (t >= nextSample && t < SECONDS - SAMPLE_SECONDS / 2) {
+      timeline.push(sample(t, await heap(), await perf()));
+      console.log(`# ${fmt(timeline.at(-1))}`);
+      nextSample += SAMPLE_SECONDS;
+    }
     await sleep(1500);
   }
   const p1 = await perf();
   const wall = (Date.now() - t0) / 1000;
   const h1 = await heap();
+  timeline.push(sample(wall, h1, p1));
   const frames = p1.frames - p0.frames;
   const workMean = (p1.workTotal - p0.workTotal) / frames;
   const applyMean = p1.apply.mean; // last window (the kept frames)
   const otherPer60th = ((p1.busyTotal - p0.busyTotal) - (p1.workTotal - p0.workTotal)) / wall / 60;
   Object.assign(report, {
-    wall, drags: k, frames, rafRate: frames / wall, workMeanMs: workMean, applyMeanMs: applyMean,
+    wall, drags: k, pushes, frames, rafRate: frames / wall, workMeanMs: workMean, applyMeanMs: applyMean,
     otherJsMsPer60thSecond: otherPer60th, projectedMsPerFrameAt60fps: workMean + otherPer60th,
     lastWindow: { work: p1.work, apply: p1.apply, interval: p1.interval, fps: p1.fps },
     draws: p1.calls, pixelRatio: p1.pixelRatio, softwareGl: p1.software,
     heapBefore: h0, heapAfter: h1, heapGrowth: h1.used - h0.used,
     geometries: [p0.geometries, p1.geometries], textures: [p0.textures, p1.textures], programs: [p0.programs, p1.programs],
+    timeline,
   });
   fs.writeFileSync(path.join(artifacts, 'dashboard-perf-session.json'), JSON.stringify(report, null, 2));
   console.log(`# dashboard perf: ${frames} frames in ${wall.toFixed(0)} s (${report.rafRate.toFixed(1)} fps), ` +
@@ -159,5 +104,7 @@ test(`a ${SECONDS} s session: per-frame JS well inside 16 ms, no memory growth`,
   assert.ok(h1.nodes <= h0.nodes + 50, `DOM nodes ${h0.nodes} → ${h1.nodes}`);
   assert.equal(p1.geometries, p0.geometries, 'no geometry created during the session');
   assert.equal(p1.textures, p0.textures, 'no texture created during the session');
+  assert.equal(p1.programs, p0.programs, 'no shader program created during the session');
+  assert.ok(pushes >= 1 || SECONDS < PUSH_SECONDS, 'tasks pushed and popped');
   assert.deepEqual(consoleErrors, []);
 });

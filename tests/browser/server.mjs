@@ -48,21 +48,80 @@ export function startServer({ port = 0, extra = [] } = {}) {
   });
 }
 
-export async function launchBrowser() {
+/** Headless Debian Chromium with the flags the browser tests need; `viewport`, `deviceScaleFactor`
+ *  and `args` (extra Chromium flags) for the frame-rate benchmark. */
+export async function launchBrowser({ viewport = { width: 1600, height: 1000 }, deviceScaleFactor = 1, args = [] } = {}) {
   const { chromium } = await import(path.join(root, 'web/node_modules/playwright-core/index.mjs'));
   const userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'capstack-chromium-'));
   const context = await chromium.launchPersistentContext(userDataDir, {
     executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
     headless: true,
-    viewport: { width: 1600, height: 1000 },
+    viewport,
+    deviceScaleFactor,
     args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking', '--disable-component-update',
-      '--no-first-run', '--enable-unsafe-swiftshader', '--enable-precise-memory-info'],
+      '--no-first-run', '--enable-unsafe-swiftshader', '--enable-precise-memory-info', ...args],
   });
   return {
     context,
+    cpuTimes: () => chromiumCpuTimes(userDataDir),
     close: async () => {
       await context.close();
       fs.rmSync(userDataDir, { recursive: true, force: true });
     },
   };
+}
+
+/** CPU time [ms] used so far by this browser's processes, by type (browser, renderer, gpu-process,
+ *  utility...), from /proc (Linux): the processes whose command line names its profile folder. */
+function chromiumCpuTimes(userDataDir) {
+  const out = {};
+  const tick = 1000 / 100; // USER_HZ
+  for (const pid of fs.readdirSync('/proc')) {
+    if (!/^\d+$/.test(pid)) continue;
+    try {
+      // (children rewrite their command line into one space-separated string: match as text)
+      const cmd = fs.readFileSync(`/proc/${pid}/cmdline`, 'utf8').replace(/\0/g, ' ');
+      if (!cmd.includes(`--user-data-dir=${userDataDir} `)) continue;
+      const type = /--type=(\S+)/.exec(cmd)?.[1] ?? 'browser';
+      const stat = fs.readFileSync(`/proc/${pid}/stat`, 'utf8');
+      const f = stat.slice(stat.lastIndexOf(')') + 2).split(' ');
+      out[type] = (out[type] || 0) + (Number(f[11]) + Number(f[12])) * tick; // utime + stime
+    } catch { /* the process went away */ }
+  }
+  return out;
+}
+
+export const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+/** Polls fn until it returns something truthy (and returns that); throws after `timeout` ms. */
+export async function until(fn, what, timeout = 15000, poll = 50) {
+  const t0 = Date.now();
+  for (;;) {
+    const v = await fn();
+    if (v) return v;
+    if (Date.now() - t0 > timeout) throw new Error(`timed out waiting for ${what}`);
+    await sleep(poll);
+  }
+}
+
+/** The common start of every browser test: the real server, Chromium, the dashboard loaded and
+ *  ready. Console errors, uncaught exceptions and failed requests are collected in `errors`.
+ *  `server` and `browser` are options of startServer and launchBrowser; `query` of the page's URL. */
+export async function openDashboard({ server: serverOptions = {}, browser: browserOptions = {}, query = '', readyTimeout = 30000 } = {}) {
+  fs.mkdirSync(artifacts, { recursive: true });
+  const session = { server: null, browser: null, page: null, errors: [] };
+  session.server = await startServer(serverOptions);
+  session.browser = await launchBrowser(browserOptions);
+  const page = session.page = session.browser.context.pages()[0] || (await session.browser.context.newPage());
+  page.on('console', (m) => { if (m.type() === 'error') session.errors.push(m.text()); });
+  page.on('pageerror', (e) => session.errors.push(`pageerror: ${e.message}`));
+  page.on('requestfailed', (r) => session.errors.push(`request failed: ${r.url()}`));
+  await page.goto(session.server.url + query, { waitUntil: 'load' });
+  await until(() => page.evaluate(() => window.capstack && window.capstack.ready()), 'the dashboard to be ready', readyTimeout);
+  /** Closes the browser and stops the server; resolves with the server's exit code. */
+  session.close = async () => {
+    if (session.browser) await session.browser.close();
+    return session.server ? session.server.stop() : 0;
+  };
+  return session;
 }

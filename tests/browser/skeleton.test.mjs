@@ -5,34 +5,17 @@
 //   node --test tests/browser/skeleton.test.mjs
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launchBrowser } from './server.mjs';
+import { openDashboard, until } from './server.mjs';
 
-let server, browser, page;
-const consoleErrors = [];
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-async function until(fn, what, timeout = 15000) {
-  const t0 = Date.now();
-  for (;;) {
-    const v = await fn();
-    if (v) return v;
-    if (Date.now() - t0 > timeout) throw new Error(`timed out waiting for ${what}`);
-    await sleep(50);
-  }
-}
+let session, page, consoleErrors;
 
 before(async () => {
-  server = await startServer();
-  browser = await launchBrowser();
-  page = browser.context.pages()[0] || (await browser.context.newPage());
-  page.on('console', (m) => { if (m.type() === 'error') consoleErrors.push(m.text()); });
-  page.on('pageerror', (e) => consoleErrors.push(`pageerror: ${e.message}`));
-  await page.goto(server.url, { waitUntil: 'load' });
-  await until(() => page.evaluate(() => window.capstack && window.capstack.ready()), 'the dashboard to be ready', 20000);
+  session = await openDashboard({ readyTimeout: 20000 });
+  ({ page, errors: consoleErrors } = session);
 });
 
 after(async () => {
-  if (browser) await browser.close();
-  if (server) assert.equal(await server.stop(), 0, 'server exits cleanly on SIGTERM');
+  if (session) assert.equal(await session.close(), 0, 'server exits cleanly on SIGTERM');
 });
 
 // In the page: a teleop client of its own that takes the role, streams `frames` skeleton frames

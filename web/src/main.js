@@ -35,6 +35,7 @@ class App {
     this.lastTeleopSend = 0;
     this.finalSendPending = null;
     this.plotPairs = new Set();
+    this.pairEdits = new Set(); // pair editor fields edited since the last Apply
     this.autoPicked = false;
     this.errorsSeen = 0;
     this.fps = 0;
@@ -42,8 +43,10 @@ class App {
     this.teleopSent = 0;
     this.teleopTimes = new Float64Array(64); // send times of the last set_targets (ring)
     this.slowTicks = 0;
+    this.rafs = 0; // animation frames (rendered or not)
+    this.idleFrames = 0; // animation frames with nothing to render (since the last resolution check)
 
-    this.view = new SceneView($('view'));
+    this.view = new SceneView($('view'), viewOptions(new URLSearchParams(location.search)));
     this.stackPanel = new StackPanel($('stack'), this);
     this.matrix = new MatrixView($('matrix'));
     this.sensors = new SensorsPanel(this.view);
@@ -377,7 +380,14 @@ class App {
     });
 
     // collision matrix
-    this.matrix.addEventListener('select', (e) => { this.selectedPair = e.detail; this.matrix.selected = e.detail; this.matrix.dirty = true; this.refreshPairEditor(); });
+    this.matrix.addEventListener('select', (e) => {
+      if (e.detail !== this.selectedPair) this.pairEdits.clear();
+      this.selectedPair = e.detail; this.matrix.selected = e.detail; this.matrix.dirty = true; this.refreshPairEditor();
+    });
+    // Fields the user has typed into keep their text until Apply (or another pair is selected):
+    // a model reload in between (any pair_updated event, e.g. from the enabled box) must not put
+    // the old values back under the user's hands.
+    for (const id of ['pe-eps', 'pe-ds', 'pe-di']) $(id).addEventListener('input', () => this.pairEdits.add(id));
     this.matrix.addEventListener('toggle', (e) => {
       const p = this.pairByIndex.get(e.detail);
       if (p) this.command(p.enabled ? 'disable_pair' : 'enable_pair', pairRef(p, this.state));
@@ -395,7 +405,7 @@ class App {
         const v = Number($(id).value);
         if ($(id).value !== '' && Number.isFinite(v)) params[k] = v;
       }
-      this.command('update_pair', { ...pairRef(p, this.state), params });
+      this.command('update_pair', { ...pairRef(p, this.state), params }).then((a) => { if (a) this.pairEdits.clear(); });
     });
   }
 
@@ -407,7 +417,7 @@ class App {
     $('pe-enabled').checked = p.enabled;
     $('pe-plot').checked = this.plotPairs.has(p.index);
     for (const [id, k] of [['pe-eps', 'epsilon'], ['pe-ds', 'd_s'], ['pe-di', 'd_i']]) {
-      if (document.activeElement !== $(id)) $(id).value = p[k];
+      if (document.activeElement !== $(id) && !this.pairEdits.has(id)) $(id).value = p[k];
     }
   }
 
@@ -454,6 +464,7 @@ class App {
   // ------------------------------------------------------------------ loops
   frame(t) {
     requestAnimationFrame(this.frameCallback || (this.frameCallback = (tt) => this.frame(tt)));
+    this.rafs++;
     const t0 = performance.now();
     let applied = 0;
     if (this.stateDirty && this.model) {
@@ -461,6 +472,8 @@ class App {
       this.view.applyState(this.state);
       applied = performance.now() - t0;
     }
+    // Only when something changed (a state frame, the camera, a gizmo, the pointer...).
+    if (!this.view.wantsRender()) { this.idleFrames++; return; }
     this.view.render();
     this.perfMeter.frame(t, performance.now() - t0, applied);
   }
@@ -473,7 +486,9 @@ class App {
     this.fpsT = now;
     this.fpsFrames = frames;
     const workMs = this.perfMeter.recentWork();
-    if (++this.slowTicks % 4 === 0) this.view.adaptResolution(this.fps, workMs);
+    // Lower the resolution only when the page wanted to render every frame and could not.
+    if (++this.slowTicks % 4 === 0) this.view.adaptResolution(this.fps, workMs, this.idleFrames === 0);
+    if (this.slowTicks % 4 === 0) this.idleFrames = 0;
     $('perf').textContent = `${this.fps.toFixed(0)} fps · JS ${workMs.toFixed(1)} ms/frame · ${this.view.renderer.info.render.calls} draws` +
       (this.view.pixelRatio < this.view.maxPixelRatio ? ` · resolution ×${this.view.pixelRatio.toFixed(1)}` : '');
     $('conn-session').textContent = c.session != null ? `${c.session} · ${this.role}` : '—';
@@ -606,13 +621,42 @@ class App {
       /** Page coordinates of a pair's cell in the collision matrix (scrolled into view first). */
       matrixCell: (i) => { app.matrix.canvas.scrollIntoView({ block: 'center' }); return app.matrix.cellScreen(i); },
       stackNames: () => [...document.querySelectorAll('#stack .level')].map((l) => [...l.querySelectorAll('.task')].map((t) => t.dataset.task)),
+      /** n synchronous renders: mean ms of JS submission, and of waiting for the GPU process to
+       *  finish drawing them (a 1-pixel readPixels; with SwiftShader: the WebGL rasterisation). */
+      renderCost: (n = 30) => {
+        const v = app.view, gl = v.renderer.getContext(), px = new Uint8Array(4);
+        gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+        let submit = 0, wait = 0;
+        for (let k = 0; k < n; k++) {
+          const t0 = performance.now();
+          v.render();
+          const t1 = performance.now();
+          gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
+          submit += t1 - t0;
+          wait += performance.now() - t1;
+        }
+        return { submitMs: submit / n, gpuMs: wait / n, width: gl.drawingBufferWidth, height: gl.drawingBufferHeight };
+      },
       /** The page's own cost (web/src/perf.js): per-frame JS work, frame intervals, all app JS. */
       perf: () => ({ fps: app.fps, ...app.perfMeter.stats(), calls: app.view.renderer.info.render.calls,
+        triangles: app.view.renderer.info.render.triangles, lines: app.view.renderer.info.render.lines, rafs: app.rafs,
         pixelRatio: app.view.pixelRatio, software: app.view.softwareGl,
         geometries: app.view.renderer.info.memory.geometries, textures: app.view.renderer.info.memory.textures,
         programs: app.view.renderer.info.programs?.length ?? 0, heap: performance.memory ? performance.memory.usedJSHeapSize : null }),
     });
   }
+}
+
+/** View settings from the page's query: ?pixelRatio=0.5 fixes the render resolution (no dynamic
+ *  resolution), ?antialias=1 forces MSAA on, ?continuous=1 renders every animation frame even when
+ *  nothing changed (for measuring the frame rate; docs/dashboard.md). */
+function viewOptions(q) {
+  const pr = Number(q.get('pixelRatio'));
+  return {
+    pixelRatio: pr > 0 && pr <= 4 ? pr : null,
+    antialias: q.has('antialias') ? q.get('antialias') === '1' : null,
+    continuous: q.get('continuous') === '1',
+  };
 }
 
 function round(x) { return Math.round(x * 1e5) / 1e5; }

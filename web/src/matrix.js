@@ -76,12 +76,13 @@ export class MatrixView extends EventTarget {
     this.dpr = dpr;
   }
 
-  /** Page coordinates of a pair's cell centre (test hook). */
+  /** A pair's cell centre (test hook): in CSS px from the canvas's top left, and in page coordinates. */
   cellScreen(i) {
     const rc = this.cellOf?.get(i);
     if (!rc) return null;
     const r = this.canvas.getBoundingClientRect();
-    return { x: r.left + this.labelW + (rc[1] + 0.5) * this.cs, y: r.top + this.labelH + (rc[0] + 0.5) * this.cs };
+    const ox = this.labelW + (rc[1] + 0.5) * this.cs, oy = this.labelH + (rc[0] + 0.5) * this.cs;
+    return { x: r.left + ox, y: r.top + oy, offsetX: ox, offsetY: oy };
   }
 
   update(s) {

@@ -16,14 +16,22 @@ const MAX_SKELETON_BONES = 64;
 const MAX_TARGET_HANDLES = 16;
 
 export class SceneView extends EventTarget {
-  constructor(container) {
+  /** opts: pixelRatio (fixed; no dynamic resolution), antialias, continuous (render every
+   *  animation frame, not only when something changed) — see viewOptions in main.js. */
+  constructor(container, opts = {}) {
     super();
     this.container = container;
     // Software rasterisers (SwiftShader, llvmpipe: no GPU, headless) pay dearly for MSAA.
     this.softwareGl = isSoftwareGl();
-    this.renderer = new THREE.WebGLRenderer({ antialias: !this.softwareGl, powerPreference: 'high-performance' });
-    this.maxPixelRatio = Math.min(window.devicePixelRatio || 1, this.softwareGl ? 1 : 2);
+    this.renderer = new THREE.WebGLRenderer({ antialias: opts.antialias ?? !this.softwareGl, powerPreference: 'high-performance' });
+    this.fixedPixelRatio = opts.pixelRatio || null;
+    this.maxPixelRatio = this.fixedPixelRatio || Math.min(window.devicePixelRatio || 1, this.softwareGl ? 1 : 2);
     this.pixelRatio = this.maxPixelRatio;
+    // Dynamic resolution goes down to this (a software rasteriser pays per pixel).
+    this.minPixelRatio = this.softwareGl ? 0.5 : 0.75;
+    this.continuous = !!opts.continuous;
+    this.needsRender = true; // something changed since the last render (see invalidate)
+    this.renders = 0;
     this.renderer.setPixelRatio(this.pixelRatio);
     this.renderer.setClearColor(0x0f141b, 1);
     container.appendChild(this.renderer.domElement);
@@ -38,6 +46,7 @@ export class SceneView extends EventTarget {
     this.orbit.enableDamping = true;
     this.orbit.dampingFactor = 0.12;
     this.orbit.update();
+    this.orbit.addEventListener('change', () => this.invalidate());
 
     this.scene.add(new THREE.HemisphereLight(0xdde8ff, 0x202830, 1.6));
     const sun = new THREE.DirectionalLight(0xffffff, 1.8);
@@ -56,16 +65,18 @@ export class SceneView extends EventTarget {
     this.scene.add(worldAxes);
     this.staticDisposables = [grid.geometry, grid.material, worldAxes.geometry, worldAxes.material];
 
-    // Shared geometries and materials.
-    this.cylGeom = new THREE.CylinderGeometry(1, 1, 1, 24, 1, true);
-    this.capGeom = new THREE.SphereGeometry(1, 24, 10, 0, Math.PI * 2, 0, Math.PI / 2);
-    this.capsuleMat = new THREE.MeshStandardMaterial({
-      color: 0xffffff, roughness: 0.45, metalness: 0.05, transparent: true, opacity: 0.42, depthWrite: false,
-    });
-    this.unitSphere = new THREE.SphereGeometry(1, 24, 16);
+    // Shared geometries and materials. Without a GPU (SwiftShader) a frame's cost is mostly the
+    // rasteriser's: per vertex and per covered pixel. Hence 16-sided capsules (smooth normals hide
+    // the facets at these sizes; 144 triangles per half-sphere instead of 480) and Lambert shading
+    // (translucent shapes need no PBR): together about a third less GPU time per frame
+    // (docs/dashboard.md, Performance).
+    this.cylGeom = new THREE.CylinderGeometry(1, 1, 1, 16, 1, true);
+    this.capGeom = new THREE.SphereGeometry(1, 16, 5, 0, Math.PI * 2, 0, Math.PI / 2);
+    this.capsuleMat = new THREE.MeshLambertMaterial({ color: 0xffffff, transparent: true, opacity: 0.42, depthWrite: false });
+    this.unitSphere = new THREE.SphereGeometry(1, 16, 10);
     this.unitBox = new THREE.BoxGeometry(1, 1, 1);
-    this.objectMat = new THREE.MeshStandardMaterial({ color: 0xb58cff, roughness: 0.5, transparent: true, opacity: 0.55, depthWrite: false });
-    this.staleMat = new THREE.MeshStandardMaterial({ color: 0x777777, roughness: 0.7, transparent: true, opacity: 0.3, depthWrite: false });
+    this.objectMat = new THREE.MeshLambertMaterial({ color: 0xb58cff, transparent: true, opacity: 0.55, depthWrite: false });
+    this.staleMat = new THREE.MeshLambertMaterial({ color: 0x777777, transparent: true, opacity: 0.3, depthWrite: false });
     this.targetMat = new THREE.MeshBasicMaterial({ color: 0xffd166, depthTest: false, transparent: true, opacity: 0.95 });
     this.currentMat = new THREE.MeshBasicMaterial({ color: 0x5eb1ff, depthTest: false, transparent: true, opacity: 0.9 });
     this.targetMarkerGeom = new THREE.SphereGeometry(0.018, 16, 10);
@@ -111,14 +122,17 @@ export class SceneView extends EventTarget {
     this.camera.position.set(1.6, -1.15, 1.5);
     this.orbit.target.set(0.15, 0, 1.0);
     this.orbit.update();
+    this.invalidate();
   }
 
-  /** Dynamic resolution: called once a second with the measured frame rate and per-frame work. */
-  adaptResolution(fps, workMs) {
+  /** Dynamic resolution: called once a second with the measured frame rate (renders per second),
+   *  per-frame work, and whether every animation frame had something to render. */
+  adaptResolution(fps, workMs, busy = true) {
+    if (this.fixedPixelRatio) return;
     let pr = this.pixelRatio;
-    this.slowChecks = fps < 30 ? (this.slowChecks || 0) + 1 : 0;
-    if (this.slowChecks >= 2 && pr > 0.75) { pr = Math.max(0.75, pr - 0.25); this.slowChecks = 0; }
-    else if (fps > 50 && workMs < 6 && pr < this.maxPixelRatio) pr = Math.min(this.maxPixelRatio, pr + 0.25);
+    this.slowChecks = fps < 30 && busy ? (this.slowChecks || 0) + 1 : 0;
+    if (this.slowChecks >= 2 && pr > this.minPixelRatio) { pr = Math.max(this.minPixelRatio, pr - 0.25); this.slowChecks = 0; }
+    else if ((fps > 50 || !busy) && workMs < 6 && pr < this.maxPixelRatio) pr = Math.min(this.maxPixelRatio, pr + 0.25);
     if (pr !== this.pixelRatio) {
       this.pixelRatio = pr;
       this.renderer.setPixelRatio(pr);
@@ -133,6 +147,7 @@ export class SceneView extends EventTarget {
     this.canvas.style.height = h + 'px';
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();
+    this.invalidate();
   }
 
   // ---------------------------------------------------------------- model (sizes every pool once)
@@ -140,6 +155,7 @@ export class SceneView extends EventTarget {
     const samePools = this.model && this.model.capsules.length === model.capsules.length &&
       this.model.pairs.length === model.pairs.length;
     this.model = model;
+    this.invalidate();
     this.pairIndex = new Map(model.pairs.map((p) => [p.index, p]));
     this.capsuleIndex = new Map(model.capsules.map((c, i) => [c.name, i]));
     // Per pair: capsule indices of its two sides (-1 for an object side).
@@ -235,6 +251,7 @@ export class SceneView extends EventTarget {
   // ---------------------------------------------------------------- state (per received frame)
   applyState(s) {
     this.lastState = s;
+    this.invalidate();
     if (!this.model || !this.capsuleMeshes) return;
     const caps = s.capsules || [];
     const n = Math.min(caps.length, this.model.capsules.length);
@@ -363,6 +380,7 @@ export class SceneView extends EventTarget {
 
   setShowFrames(on) {
     this.showFrames = on;
+    this.invalidate();
     if (this.frames) this.frames.visible = on;
     if (on && this.lastState && this.frames) this.updateFrames(this.lastState);
   }
@@ -382,7 +400,7 @@ export class SceneView extends EventTarget {
         if (sh.type === 'sphere') mesh.scale.setScalar(sh.radius);
         else if (sh.type === 'box') mesh.geometry = this.unitBox, mesh.scale.set(sh.size[0], sh.size[1], sh.size[2]);
         else if (sh.type === 'capsule') {
-          geom = new THREE.CapsuleGeometry(sh.radius, sh.length, 8, 20);
+          geom = new THREE.CapsuleGeometry(sh.radius, sh.length, 5, 16);
           geom.rotateX(Math.PI / 2); // three's capsule is along y; ours along z
           mesh.geometry = geom;
           own = true;
@@ -405,6 +423,7 @@ export class SceneView extends EventTarget {
     const e = this.objects.get(name);
     if (!e) return;
     this.scene.remove(e.mesh);
+    this.invalidate();
     if (e.ownGeom) e.mesh.geometry.dispose();
     this.objects.delete(name);
   }
@@ -454,6 +473,7 @@ export class SceneView extends EventTarget {
       this.activeDrag = e.value ? h : null;
       this.dispatchEvent(new CustomEvent(e.value ? 'dragstart' : 'dragend', { detail: h }));
     });
+    gizmo.addEventListener('change', () => this.invalidate()); // hover highlight, drag
     gizmo.addEventListener('objectChange', () => this.dispatchEvent(new CustomEvent('targetmove', { detail: h })));
     this.targets.set(key, h);
     this.setGizmoEnabled(this.gizmosEnabled ?? true);
@@ -499,6 +519,7 @@ export class SceneView extends EventTarget {
     h.link.material.dispose();
     h.label.remove();
     this.targets.delete(key);
+    this.invalidate();
   }
 
   placeTarget(h, p, quat, current) {
@@ -525,6 +546,7 @@ export class SceneView extends EventTarget {
 
   setGizmoEnabled(on) {
     this.gizmosEnabled = on;
+    this.invalidate();
     for (const h of this.targets.values()) {
       h.gizmo.enabled = on;
       h.helper.visible = on;
@@ -533,6 +555,7 @@ export class SceneView extends EventTarget {
 
   setGizmoMode(mode) {
     this.gizmoMode = mode;
+    this.invalidate();
     for (const h of this.targets.values()) {
       if (h.kind === 'pose') h.gizmo.setMode(mode);
     }
@@ -566,6 +589,7 @@ export class SceneView extends EventTarget {
 
   /** skeleton: {joints: {name: [x,y,z]}, bones: [[nameA, nameB], ...]} in the world frame, or null. */
   updateSkeleton(sk) {
+    this.invalidate();
     if (!sk || !sk.joints) {
       if (this.skeletonActive) {
         this.skeletonLines.geometry.setDrawRange(0, 0);
@@ -602,6 +626,7 @@ export class SceneView extends EventTarget {
 
   // ---------------------------------------------------------------- hover: distance of a pair
   onPointerMove(e) {
+    this.invalidate();
     if (!this.model || this.activeDrag) return;
     const r = this.canvas.getBoundingClientRect();
     const mx = e.clientX - r.left, my = e.clientY - r.top;
@@ -637,8 +662,18 @@ export class SceneView extends EventTarget {
     this.dispatchEvent(new CustomEvent('hoverpair', { detail: i }));
   }
 
+  /** Something visible changed: the next animation frame renders. */
+  invalidate() { this.needsRender = true; }
+
+  /** Called every animation frame: advances the orbit damping and tells whether to render. */
+  wantsRender() {
+    this.orbit.update(); // dispatches 'change' (→ invalidate) while the camera moves
+    return this.needsRender || this.continuous;
+  }
+
   render() {
-    this.orbit.update();
+    this.needsRender = false;
+    this.renders++;
     this.renderer.render(this.scene, this.camera);
     // Target names next to their handles (DOM labels, moved with a transform).
     const w = this.container.clientWidth, hgt = this.container.clientHeight;

@@ -18,7 +18,12 @@ export class StackPanel {
   }
 
   setStack(stack) {
+    // Every model reload (any stack or pair event) comes here: rebuild only when what is drawn
+    // changed, so that the panel neither loses the field being typed in nor jumps.
+    const key = JSON.stringify(stack.map((lv) => lv.map((t) => [t.name, t.type, t.link, t.gain, t.damping])));
     this.stack = stack;
+    if (key === this.key) return;
+    this.key = key;
     this.rows.clear();
     this.levelHeads = [];
     const html = [];
@@ -38,7 +43,8 @@ export class StackPanel {
           `<button class="btn" data-act="share" title="Join the level above (same priority)" ${k === 0 ? 'disabled' : ''}>⇡</button>` +
           `<button class="btn" data-act="remove" title="Remove this task">✕</button>` +
           `</div><div class="bar" title="error norm (log scale)"><i style="width:0"></i></div><div class="err"></div>` +
-          `<div class="active-list"></div></div>`);
+          // one line kept for the tasks that list active rows, so that the panels below do not jump
+          `<div class="active-list${t.type === 'collision' || t.type === 'joint_limits' ? ' reserved' : ''}"></div></div>`);
       }
       html.push('</li>');
     });
@@ -52,6 +58,9 @@ export class StackPanel {
     for (const el of this.root.querySelectorAll('.level')) {
       this.levelHeads.push({ rows: el.querySelector('.rows'), act: el.querySelector('.act') });
     }
+    // Filled at once (not at the next 4 Hz update): empty rows would be shorter, and everything
+    // below the panel (the collision matrix) would move for a moment.
+    if (this.app.state) this.update(this.app.state);
   }
 
   /** Live values from a state frame (called at a few Hz). */
