@@ -9,6 +9,8 @@
 #include "capstack/scenario/scenario.hpp"
 
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include <chrono>
 #include <cmath>
@@ -19,6 +21,8 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 using namespace capstack;
 namespace fs = std::filesystem;
@@ -37,7 +41,11 @@ const char* kUsage =
     "  --link LINK         the link --from/--to default around (default arm_right_tool_link)\n"
     "  --tilt DEG          tilt of the tag about its x axis away from frontal (default 20)\n"
     "  --noise SIGMA       image noise [grey levels] (default 2)\n"
-    "  --seed N            noise seed (default 1)\n";
+    "  --seed N            noise seed (default 1)\n"
+    "  --joints J=V,...    robot joint positions [rad] over home, for a camera on a link and the\n"
+    "                      default path (e.g. head_1_joint=0.4,head_2_joint=0.2)\n"
+    "  --in-camera         --from/--to are in the camera's optical frame (x right, y down, z ahead)\n"
+    "  --video FILE        also write the frames as a Motion-JPEG .avi at --fps (for --camera)\n";
 
 Eigen::Vector3d parseVec(const std::string& s, const char* flag) {
   Eigen::Vector3d v;
@@ -48,10 +56,25 @@ Eigen::Vector3d parseVec(const std::string& s, const char* flag) {
   return v;
 }
 
+// "name=value,name=value" → pairs.
+std::vector<std::pair<std::string, double>> parseJoints(const std::string& s) {
+  std::vector<std::pair<std::string, double>> out;
+  std::istringstream in(s);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    const auto eq = item.find('=');
+    if (eq == std::string::npos || eq == 0) throw std::invalid_argument("--joints: expected NAME=VALUE,...");
+    out.emplace_back(item.substr(0, eq), std::stod(item.substr(eq + 1)));
+  }
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string scenario_path, camera_name, out_dir, link = "arm_right_tool_link";
+  std::string scenario_path, camera_name, out_dir, video_path, link = "arm_right_tool_link";
+  std::vector<std::pair<std::string, double>> joints;
+  bool in_camera = false;
   int frames = 60, tag = -1;
   unsigned long long seed = 1;
   double fps = 10.0, tilt_deg = 20.0, noise = 2.0;
@@ -62,6 +85,10 @@ int main(int argc, char** argv) {
       if (a == "--help" || a == "-h") {
         std::fputs(kUsage, stdout);
         return 0;
+      }
+      if (a == "--in-camera") {
+        in_camera = true;
+        continue;
       }
       if (i + 1 >= argc) throw std::invalid_argument(a + ": missing value");
       const std::string v = argv[++i];
@@ -77,6 +104,8 @@ int main(int argc, char** argv) {
       else if (a == "--tilt") tilt_deg = std::stod(v);
       else if (a == "--noise") noise = std::stod(v);
       else if (a == "--seed") seed = std::stoull(v);
+      else if (a == "--joints") joints = parseJoints(v);
+      else if (a == "--video") video_path = v;
       else throw std::invalid_argument("unknown option " + a);
     }
     if (scenario_path.empty() || out_dir.empty()) throw std::invalid_argument("--scenario and --out are required");
@@ -103,11 +132,22 @@ int main(int argc, char** argv) {
     } else {
       object = config.objectForTag(tag);
     }
+    Eigen::VectorXd q = s.home;
+    for (const auto& [name, value] : joints) {
+      const int i = s.model.qIndex(name);
+      if (i < 0) throw std::invalid_argument("--joints: unknown joint '" + name + "'");
+      q[i] = value;
+    }
     kinematics::KinematicsData kin(s.model);
-    kinematics::forwardKinematics(s.model, kin, s.home);
+    kinematics::forwardKinematics(s.model, kin, q);
     const int li = s.model.linkIndex(link);
     if (li < 0 && (!from || !to)) throw std::invalid_argument("unknown link '" + link + "'");
     const Eigen::Isometry3d X_WC = perception::cameraPose(*camera, &kin);
+    if (in_camera) {
+      if (!from || !to) throw std::invalid_argument("--in-camera needs --from and --to");
+      from = X_WC * *from;
+      to = X_WC * *to;
+    }
     if (li >= 0) {
       const Eigen::Vector3d p = kin.X_WL[static_cast<std::size_t>(li)].translation();
       if (!to) to = p;
@@ -125,6 +165,11 @@ int main(int argc, char** argv) {
                 {"description", "capstack-tag-sequence: tag " + std::to_string(tag) + " seen by camera '" + camera->name + "'"}}
                .dump()
         << "\n";
+    cv::VideoWriter video;
+    if (!video_path.empty() &&
+        !video.open(video_path, cv::CAP_OPENCV_MJPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), fps,
+                    cv::Size(camera->width, camera->height), true))
+      throw std::runtime_error("cannot write the video '" + video_path + "'");
     perception::RenderOptions ro;
     ro.noise_sigma = noise;
     for (int f = 0; f < frames; ++f) {
@@ -139,11 +184,17 @@ int main(int argc, char** argv) {
       char name[64];
       std::snprintf(name, sizeof name, "frames/frame_%05d.png", f);
       if (!cv::imwrite((fs::path(out_dir) / name).string(), image)) throw std::runtime_error(std::string("cannot write ") + name);
+      if (video.isOpened()) {
+        cv::Mat bgr = image;
+        if (image.channels() == 1) cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);
+        video.write(bgr);
+      }
       const double t = f / fps;
       rec << json{{"t", t}, {"image", {{"camera", camera->name}, {"file", name}}}}.dump() << "\n";
       truth << json{{"t", t}, {"tag", tag}, {"object", object ? json(object->name) : json(nullptr)},
                     {"position", scenario::toJson(Eigen::Vector3d(X_WO.translation()))},
-                    {"tag_position", scenario::toJson(Eigen::Vector3d(X_WT.translation()))}}
+                    {"tag_position", scenario::toJson(Eigen::Vector3d(X_WT.translation()))},
+                    {"camera_position", scenario::toJson(Eigen::Vector3d(X_WC.translation()))}}
                    .dump()
             << "\n";
     }

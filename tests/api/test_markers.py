@@ -21,7 +21,7 @@ import unittest
 import zlib
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from test_server import ROOT, SCENARIO, Client, ServerTest  # noqa: E402
+from test_server import ROOT, SCENARIO, Client, Server, ServerTest  # noqa: E402
 
 TAG_SEQUENCE = os.environ.get("CAPSTACK_TAG_SEQUENCE", os.path.join(ROOT, "build", "release", "bin", "capstack-tag-sequence"))
 D_S = 0.10  # the demo scenario's collision.objects.d_s
@@ -77,6 +77,10 @@ def metric(server, name):
 
 
 class MarkersTest(ServerTest):
+    # A generous lease: on a loaded machine a late heartbeat would hold the robot (the watchdog's
+    # job), and a held arm cannot make way.
+    args = ("--lease-timeout", "2")
+
     @classmethod
     def setUpClass(cls):
         cls.tmp = tempfile.TemporaryDirectory()
@@ -103,7 +107,7 @@ class MarkersTest(ServerTest):
             self.assertIn("perception", s0)
             self.assertEqual([cam["name"] for cam in s0["perception"]["cameras"]], ["front", "head"])
             wrist0 = s0["targets"]["right_wrist"]["current"]
-            min_d, min_at, seen_tag, velocities = float("inf"), None, False, []
+            min_d, min_at, seen_tag, velocities, held = float("inf"), None, False, [], False
             # The first 38 frames: the ball stops 15 cm short of where the wrist was (it would also press the
             # arm against the torso, which no controller could avoid).
             approach = self.images[:38]
@@ -119,6 +123,7 @@ class MarkersTest(ServerTest):
                     if any(t["id"] == 0 and t["object"] == "ball" for t in cam["tags"]):
                         seen_tag = True
                     ball = [o for o in s["objects"] if o["name"] == "ball"]
+                    held = held or s["held"]
                     if ball:
                         suffix = f"|object:{ball[0]['slot']}"
                         for p in s["pairs"]:
@@ -145,17 +150,24 @@ class MarkersTest(ServerTest):
             print(f"\n[ markers ] closest distance ball-robot {min_d:.4f} m (d_s {D_S}), wrist moved {moved:.3f} m, "
                   f"final position error {err * 1000:.1f} mm, mean velocity {[round(x, 3) for x in v]}, closest at frame {min_at}", file=sys.stderr)
             self.assertGreater(moved, 0.05, "the arm made way for the ball (which ends 15 cm from where the wrist was)")
-            # The velocity damper lets d approach d_s from above; each camera frame corrects the obstacle's
-            # pose a little (pose noise ~1–2 mm at this range), and on a loaded machine late control ticks
-            # let the obstacle (moving in wall time) gain on the simulated arm (moving per tick): 1 cm
-            # allowed. Without avoidance the ball would come within 2 cm of the wrist.
-            self.assertGreater(min_d, D_S - 0.01, "the distance stays above the safety distance")
+            # The velocity damper lets d approach d_s from above and never cross it as long as the obstacle
+            # moves as its velocity says: the controller's copy of the ball moves continuously, a camera
+            # frame's correction (pose noise ~1–2 mm here) is blended in with its rate added to the velocity
+            # (tracking.blend). Measured: d_s − 0.4 mm at worst (a steady offset while the ball pushes the
+            # arm onto its joint limits); 1 mm allowed for that and the linearisation over a tick. Without
+            # the blending the ball jumped 1–3 mm towards the arm at each frame: d_s − 1…3 mm. Without
+            # avoidance the ball would come within 2 cm of the wrist.
+            self.assertFalse(held, "the robot was never held (watchdog, estop) during the approach")
+            self.assertGreater(min_d, D_S - 0.001, "the distance stays above the safety distance")
             # No more frames: stale after 0.5 s, kept at its last pose, not moving.
-            e = await c.event("object_stale", timeout=5)
-            self.assertEqual((e["object"], e["source"], e.get("kept")), ("ball", "markers", True))
-            s = await c.fresh_state()
-            ball = [o for o in s["objects"] if o["name"] == "ball"][0]
-            self.assertTrue(ball["stale"])
+            # (On a loaded machine a gap between our frames may already have made it stale once: skip such events.)
+            while True:
+                e = await c.event("object_stale", timeout=5)
+                self.assertEqual((e["object"], e["source"], e.get("kept")), ("ball", "markers", True))
+                s = await c.fresh_state()
+                ball = [o for o in s["objects"] if o["name"] == "ball"][0]
+                if ball["stale"]:
+                    break
             self.assertEqual(ball["velocity"], [0, 0, 0])
             tracked = [o for o in s["perception"]["objects"] if o["name"] == "ball"][0]
             self.assertTrue(tracked["stale"])
@@ -258,6 +270,389 @@ class MarkersTokenTest(ServerTest):
                              {"Content-Type": "image/png", "Authorization": "Bearer s3cret"})
             self.assertEqual(status, 202)
         self.run_async(body())
+
+
+def norm(v):
+    return sum(x * x for x in v) ** 0.5
+
+
+def sub(a, b):
+    return [x - y for x, y in zip(a, b)]
+
+
+def task_error(state, name):
+    for level in state["levels"]:
+        for t in level["tasks"]:
+            if t["name"] == name:
+                return t["error"]
+    raise AssertionError(f"no task {name} in the state")
+
+
+def tracked(state, name):
+    return [o for o in state["perception"]["objects"] if o["name"] == name][0]
+
+
+class Beat:
+    """Heartbeats in the background: a lapsed lease would hold the robot."""
+
+    def __init__(self, c):
+        self.c, self.stop = c, asyncio.Event()
+        self.task = asyncio.ensure_future(self._run())
+
+    async def _run(self):
+        while not self.stop.is_set():
+            await self.c.send({"type": "heartbeat"})
+            await asyncio.sleep(0.05)
+
+    async def end(self):
+        self.stop.set()
+        await self.task
+
+
+async def post_frames(c, images, seconds, period=0.1, prefix="f"):
+    """Send the frames over the WebSocket, cycling through them, one per `period` for `seconds`."""
+    end, k = time.time() + seconds, 0
+    while time.time() < end:
+        await c.send(image_frame("front", images[k % len(images)], id_=f"{prefix}{k}", stamp=time.time()))
+        a = await c.reply(f"{prefix}{k}", timeout=10)
+        assert a["type"] == "ack", a
+        k += 1
+        await asyncio.sleep(period)
+
+
+async def insert_above_posture(t, c, spec):
+    """Insert a task on a new level just above the posture task (the posture level is full rank:
+    nothing below it can move the robot)."""
+    stack = json.loads(t.server.get("/api/model")[2])["stack"]
+    level = [i for i, lv in enumerate(stack) if any(x["name"] == "posture" for x in lv)][0]
+    a = await c.call({"type": "insert_task", "id": "ins-" + spec["name"], "level": level, "task": spec})
+    t.assertEqual(a["type"], "ack", a)
+
+
+class MarkersRolesTest(ServerTest):
+    """Gaze and grasp roles end to end, and who owns the right wrist when a skeleton stream runs."""
+    args = ("--lease-timeout", "2")
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        # A cup (tag 1, gaze) on the table to the robot's left front, still; a bottle (tag 2, grasp)
+        # 12 cm in front of and 8 cm beside the right hand at home, still.
+        cls.cup, cls.cup_truth = render(os.path.join(cls.tmp.name, "cup"), "--tag", "1", "--frames", "4",
+                                        "--from", "0.7,0.1,1.15", "--to", "0.7,0.1,1.15", "--tilt", "10")
+        cls.bottle, cls.bottle_truth = render(os.path.join(cls.tmp.name, "bottle"), "--tag", "2", "--frames", "4",
+                                              "--from", "0.45,-0.3,1.0", "--to", "0.45,-0.3,1.0", "--tilt", "10")
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def test_gaze_target_turns_the_head(self):
+        async def body():
+            c = await self.operator()
+            beat = Beat(c)
+            await insert_above_posture(self, c, {"name": "head_gaze", "type": "gaze", "link": "head_2_link", "gain": 5})
+            s0 = await c.fresh_state()
+            q0 = s0["q"]
+            # The gaze task starts looking 1 m ahead (error 0); the first frame of the cup makes it look away.
+            errors = []
+            end = time.time() + 4.0
+            k = 0
+            while time.time() < end:
+                await c.send(image_frame("front", self.cup[k % len(self.cup)], id_=f"c{k}", stamp=time.time()))
+                self.assertEqual((await c.reply(f"c{k}", timeout=10))["type"], "ack")
+                k += 1
+                await asyncio.sleep(0.1)
+                errors.append(task_error(await c.fresh_state(), "head_gaze"))
+            peak = errors.index(max(errors))
+            err0 = errors[peak]
+            s = await c.fresh_state()
+            cup = tracked(s, "cup")
+            truth = self.cup_truth[0]["position"]
+            self.assertTrue(cup["seen"])
+            self.assertIsNone(cup["missing_task"])
+            target = s["targets"]["head_gaze"]["point"]
+            self.assertLess(norm(sub(target, truth)), 0.03, f"gaze target {target} vs the cup at {truth}")
+            # The gaze error (|v − u|, ~ the angle in rad) goes down as the head turns towards the cup.
+            print(f"\n[ markers ] head gaze error {err0:.3f} → {errors[-1]:.4f}, target error "
+                  f"{norm(sub(target, truth)) * 1000:.1f} mm", file=sys.stderr)
+            self.assertGreater(err0, 0.3, "the cup is well off the head's initial view axis")
+            self.assertLess(peak, 5, "the error peaks when the cup is first seen")
+            self.assertLess(errors[-1], 0.02)
+            later = errors[peak:]
+            self.assertTrue(all(b <= a + 0.02 for a, b in zip(later, later[1:])), f"goes down: {later}")
+            model = json.loads(self.server.get("/api/model")[2])
+            idx = {j["name"]: j["index"] for j in model["joints"]}
+            self.assertGreater(s["q"][idx["head_1_joint"]] - q0[idx["head_1_joint"]], 0.05, "turned left")
+            self.assertGreater(s["q"][idx["head_2_joint"]] - q0[idx["head_2_joint"]], 0.1, "pitched down")
+            await beat.end()
+            await c.close()
+        self.run_async(body())
+
+    def test_grasp_target_moves_the_hand_and_the_skeleton_stream_owns_the_arms(self):
+        from test_skeleton import frame as skeleton_frame  # the synthetic operator of the skeleton tests
+        async def body():
+            c = await self.operator()
+            beat = Beat(c)
+            await insert_above_posture(self, c, {"name": "right_hand_gaze", "type": "gaze", "link": "arm_right_7_link",
+                                                 "axis": [0, 0, -1], "gain": 2})
+            truth = self.bottle_truth[0]["position"]
+            # 1. A skeleton stream owns the arms: the grasp target waits (suspended_by), the wrist follows the skeleton.
+            async def stream(seconds):
+                end, k = time.time() + seconds, 0
+                while time.time() < end:
+                    await c.send(skeleton_frame("mediapipe_pose", time.time(), id=f"sk{time.time()}"))
+                    await asyncio.sleep(1 / 30)
+            sk = asyncio.ensure_future(stream(2.5))
+            await asyncio.sleep(0.5)
+            await post_frames(c, self.bottle, 1.5, prefix="b")
+            await sk
+            s = await c.fresh_state()
+            bottle = tracked(s, "bottle")
+            self.assertEqual(bottle["suspended_by"], "skeleton")
+            e = await c.event("object_suspended", timeout=5)
+            self.assertEqual((e["object"], e["task"], e["by"]), ("bottle", "right_wrist", "skeleton"))
+            rw = s["targets"]["right_wrist"]
+            self.assertGreater(norm(sub(rw["position"], truth)), 0.05, "the grasp target did not take the wrist task")
+            skel_wrist = s["skeleton"]["targets"]["right_wrist"]
+            hand = s["targets"]["skeleton"]["points"]
+            print(f"\n[ markers ] while the skeleton streams: right_wrist target {norm(sub(rw['position'], truth)):.3f} m from the bottle",
+                  file=sys.stderr)
+            self.assertIsNotNone(skel_wrist)
+            self.assertIsNotNone(hand)
+            # 2. skeleton_clear hands the arms back: the wrist task and the hand's gaze go for the bottle.
+            self.assertEqual((await c.call({"type": "skeleton_clear", "id": "clr"}))["type"], "ack")
+            s0 = await c.fresh_state()
+            gaze0 = task_error(s0, "right_hand_gaze")
+            d0 = norm(sub(s0["targets"]["right_wrist"]["current"], truth))
+            dists, gazes = [], []
+            end, k = time.time() + 4.0, 0
+            while time.time() < end:
+                await c.send(image_frame("front", self.bottle[k % len(self.bottle)], id_=f"g{k}", stamp=time.time()))
+                self.assertEqual((await c.reply(f"g{k}", timeout=10))["type"], "ack")
+                k += 1
+                await asyncio.sleep(0.1)
+                s = await c.fresh_state()
+                dists.append(norm(sub(s["targets"]["right_wrist"]["current"], truth)))
+                gazes.append(task_error(s, "right_hand_gaze"))
+            e = await c.event("object_resumed", timeout=5)
+            self.assertEqual(e["object"], "bottle")
+            s = await c.fresh_state()
+            bottle = tracked(s, "bottle")
+            self.assertIsNone(bottle["suspended_by"])
+            self.assertIsNone(bottle["missing_task"])
+            target = s["targets"]["right_wrist"]["position"]
+            print(f"[ markers ] grasp: wrist–bottle {d0:.3f} → {dists[-1]:.4f} m, target error {norm(sub(target, truth)) * 1000:.1f} mm, "
+                  f"hand gaze error {gaze0:.3f} → {gazes[-1]:.3f}", file=sys.stderr)
+            self.assertLess(norm(sub(target, truth)), 0.02, f"wrist target {target} vs the bottle at {truth}")
+            self.assertGreater(d0, 0.08)
+            self.assertLess(dists[-1], 0.02, "the hand reached the bottle")
+            self.assertLess(gazes[-1], 0.5 * gaze0, "the hand turned towards the bottle")
+            await beat.end()
+            await c.close()
+        self.run_async(body())
+
+
+class MarkersLinkCameraTest(ServerTest):
+    """A camera on the head: detections land at the right world pose whatever the head's pose."""
+
+    def test_head_camera_follows_the_head(self):
+        async def body():
+            c = await self.operator()
+            beat = Beat(c)
+            self.assertEqual((await c.call({"type": "estop", "id": "stop"}))["type"], "ack")  # nothing moves while we look
+            with tempfile.TemporaryDirectory() as tmp:
+                for k, (h1, h2) in enumerate([(0.0, 0.0), (0.6, 0.35), (-0.5, -0.3)]):
+                    joints = f"head_1_joint={h1},head_2_joint={h2}"
+                    a = await c.call({"type": "set_joint_positions", "id": f"q{k}", "positions": {"head_1_joint": h1, "head_2_joint": h2}})
+                    self.assertEqual(a["type"], "ack", a)
+                    # The ball 1.1 m ahead of the camera, a little right of and above the optical axis.
+                    out = os.path.join(tmp, f"head{k}")
+                    subprocess.run([TAG_SEQUENCE, "--scenario", SCENARIO, "--camera", "head", "--out", out, "--frames", "3",
+                                    "--joints", joints, "--in-camera", "--from", "0.1,-0.05,1.1", "--to", "0.1,-0.05,1.1"],
+                                   check=True, stdout=subprocess.DEVNULL, timeout=300)
+                    with open(os.path.join(out, "truth.jsonl")) as fh:
+                        truth = json.loads(fh.readline())["position"]
+                    for f in sorted(os.listdir(os.path.join(out, "frames"))):
+                        with open(os.path.join(out, "frames", f), "rb") as fh:
+                            await c.send(image_frame("head", fh.read(), id_=f"h{k}{f}", stamp=time.time()))
+                        self.assertEqual((await c.reply(f"h{k}{f}", timeout=10))["type"], "ack")
+                    deadline = time.time() + 20
+                    while True:
+                        s = await c.fresh_state()
+                        cam = s["perception"]["cameras"][1]
+                        ball = [o for o in s["objects"] if o["name"] == "ball"]
+                        if cam["frames"] >= 3 * (k + 1) and ball or time.time() > deadline:
+                            break
+                        await asyncio.sleep(0.05)
+                    self.assertTrue(ball, "the ball was seen by the head camera")
+                    self.assertEqual(tracked(s, "ball")["camera"], "head")
+                    err = norm(sub(ball[0]["position"], truth))
+                    print(f"\n[ markers ] head camera at head ({h1}, {h2}): ball at {[round(x, 3) for x in ball[0]['position']]}, "
+                          f"true {[round(x, 3) for x in truth]}, error {err * 1000:.1f} mm", file=sys.stderr)
+                    # A camera left at its home pose would be off by ~0.5 m for the turned head.
+                    self.assertLess(err, 0.02)
+            await beat.end()
+            await c.close()
+        self.run_async(body())
+
+
+class MarkersCaptureTest(ServerTest):
+    """--camera: a Motion-JPEG video file read with OpenCV; a missing or broken source is an error the server survives."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.video = os.path.join(cls.tmp.name, "ball.avi")
+        # 40 frames (4 s at 10 fps) of the ball standing still 0.6 m from the robot.
+        subprocess.run([TAG_SEQUENCE, "--scenario", SCENARIO, "--camera", "front", "--out", os.path.join(cls.tmp.name, "v"),
+                        "--frames", "40", "--fps", "10", "--from", "0.8,-0.15,1.05", "--to", "0.8,-0.15,1.05",
+                        "--video", cls.video], check=True, stdout=subprocess.DEVNULL, timeout=300)
+        with open(os.path.join(cls.tmp.name, "v", "truth.jsonl")) as fh:
+            cls.truth = json.loads(fh.readline())["position"]
+        cls.broken = os.path.join(cls.tmp.name, "broken.avi")
+        with open(cls.broken, "wb") as fh:
+            fh.write(b"RIFF\x00\x00\x00\x00AVI " + bytes(200))
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def setUp(self):
+        pass  # each test starts its own server
+
+    def tearDown(self):
+        pass
+
+    def test_video_file_is_read_and_the_tag_found(self):
+        self.assertGreater(os.path.getsize(self.video), 10000)
+        self.server = Server("--camera", self.video, "--camera-name", "front")
+
+        async def body():
+            c = await Client.connect(self.server)
+            deadline = time.time() + 30
+            while True:
+                s = await c.fresh_state()
+                ball = [o for o in s["objects"] if o["name"] == "ball"]
+                if ball or time.time() > deadline:
+                    break
+                await asyncio.sleep(0.05)
+            self.assertTrue(ball, "the ball from the video file is in the state")
+            err = norm(sub(ball[0]["position"], self.truth))
+            cam = s["perception"]["cameras"][0]
+            print(f"\n[ markers ] --camera video: {cam['frames']} frames processed, ball error {err * 1000:.1f} mm", file=sys.stderr)
+            self.assertLess(err, 0.02)
+            self.assertIsNone(cam["error"])
+            self.assertEqual((cam["width"], cam["height"]), (640, 480))
+            status, ctype, _ = self.server.get("/api/cameras/front/image")  # the capture's preview
+            self.assertEqual((status, ctype), (200, "image/jpeg"))
+            await c.close()
+        try:
+            self.run_async(body())
+        finally:
+            self.assertEqual(self.server.stop(), 0, "".join(self.server.log))
+
+    def test_missing_and_broken_sources_are_reported_and_the_server_runs_on(self):
+        for source in ("/nonexistent/camera.avi", self.broken, "/dev/video99"):
+            with self.subTest(source=source):
+                self.server = Server("--camera", source)
+
+                async def body():
+                    c = await Client.connect(self.server)
+                    s = await c.fresh_state()
+                    err = s["perception"]["cameras"][0]["error"]
+                    self.assertIsNotNone(err, "the camera's state names the failure")
+                    self.assertIn("cannot open", err)
+                    self.assertIn(source, err)
+                    self.assertEqual(self.server.get("/healthz")[0], 200)
+                    self.assertEqual((await c.call({"type": "take_operator", "id": 1}))["type"], "ack")  # commands still work
+                    await c.close()
+                try:
+                    self.run_async(body())
+                finally:
+                    self.assertEqual(self.server.stop(), 0, "".join(self.server.log))
+                self.assertIn("cannot open", "".join(self.server.log))
+
+
+class MarkersRecordTest(ServerTest):
+    """--record keeps camera images (image records, files next to the recording); replay.py plays them back."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.rec = os.path.join(cls.tmp.name, "rec.jsonl")
+        cls.images, cls.truth = render(os.path.join(cls.tmp.name, "approach"), "--frames", "6", "--fps", "10")
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    args = ()
+
+    def setUp(self):
+        self.server = Server("--record", self.rec)
+
+    def test_record_then_replay(self):
+        async def body():
+            c = await self.operator()
+            for k in range(3):  # WebSocket binary frames
+                await c.send(image_frame("front", self.images[k], id_=f"i{k}", stamp=time.time()))
+                self.assertEqual((await c.reply(f"i{k}", timeout=10))["type"], "ack")
+                await asyncio.sleep(0.1)
+            a = await c.call({"type": "set_object", "id": "o", "name": "box", "position": [1.5, 0.0, 1.0],
+                              "shape": {"type": "sphere", "radius": 0.05}})
+            self.assertEqual(a["type"], "ack", a)
+            for k in range(3, 5):  # HTTP posts
+                status, _ = post(self.server, "/api/cameras/front/image", self.images[k], {"Content-Type": "image/png"})
+                self.assertEqual(status, 202)
+                await asyncio.sleep(0.1)
+            await c.send(image_frame("nope", self.images[5], id_="bad"))  # refused: not recorded
+            self.assertEqual((await c.reply("bad"))["code"], "unknown_camera")
+            await c.close()
+        self.run_async(body())
+        self.assertEqual(self.server.stop(), 0, "".join(self.server.log))
+        with open(self.rec) as fh:
+            lines = [json.loads(line) for line in fh]
+        self.assertEqual(lines[0]["recording"], "capstack")
+        records = lines[1:]
+        images = [r["image"] for r in records if "image" in r]
+        msgs = [r["msg"] for r in records if "msg" in r]
+        self.assertEqual(len(images), 5, records)
+        self.assertEqual([m["type"] for m in msgs], ["set_object"])
+        ts = [r["t"] for r in records]
+        self.assertEqual(ts, sorted(ts), "in time order")
+        self.assertGreater(ts[-1], 0.3)
+        for k, im in enumerate(images):
+            self.assertEqual(im["camera"], "front")
+            self.assertFalse(os.path.isabs(im["file"]))
+            with open(os.path.join(os.path.dirname(self.rec), im["file"]), "rb") as fh:
+                self.assertEqual(fh.read(), self.images[k], f"image {k} stored byte for byte")
+        # Replay into a fresh server: the images arrive as binary frames, the tag is detected again.
+        self.server = Server()
+        try:
+            async def watch():
+                c = await Client.connect(self.server)
+                proc = await asyncio.create_subprocess_exec(sys.executable, os.path.join(ROOT, "clients", "replay.py"),
+                                                            "--url", self.server.url(), self.rec,
+                                                            stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT)
+                out, _ = await asyncio.wait_for(proc.communicate(), 60)
+                self.assertEqual(proc.returncode, 0, out.decode())
+                e = await c.event("object_appeared", timeout=10)
+                names = {e["object"]}
+                try:
+                    while True:
+                        names.add((await c.event("object_appeared", timeout=2))["object"])
+                except (AssertionError, asyncio.TimeoutError):
+                    pass
+                self.assertEqual(names, {"ball", "box"})
+                await c.close()
+            self.run_async(watch())
+            self.assertEqual(metric(self.server, "capstack_camera_frames_received_total"), 5)
+        finally:
+            self.assertEqual(self.server.stop(), 0)
+
+    def tearDown(self):
+        pass
 
 
 if __name__ == "__main__":

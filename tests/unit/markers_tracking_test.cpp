@@ -121,3 +121,67 @@ TEST(MarkersTracking, ConfigurationErrorsNameTheField) {
   EXPECT_THAT(errorOf({{"tracking", {{"alpha", 0}}}}, s.model), HasSubstr("perception.tracking.alpha"));
   EXPECT_THAT(errorOf("missing.json", s.model), HasSubstr("cannot open"));
 }
+
+// What the controller is given of an obstacle moves continuously: every step by exactly the
+// velocity it was given (so the collision task's velocity term accounts for all of its motion),
+// although each camera frame corrects the estimate by a few millimetres; it catches up the estimate
+// within a few blend times, stops when the prediction ends and stays put when stale.
+TEST(MarkersTracking, ObstacleMotionIsContinuousAndAgreesWithItsVelocity) {
+  TrackerConfig cfg;  // alpha 0.5, beta 0.17, predict 0.2, blend 0.1
+  ObjectTracker tracker(cfg);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.002);
+  const Eigen::Vector3d v(-0.04, 0.017, 0.0), p0(0.8, -0.5, 1.04);
+  ObjectMotion m;
+  const double h = 0.002;  // control period
+  Eigen::Vector3d prev_p = Eigen::Vector3d::Zero(), prev_v = Eigen::Vector3d::Zero();
+  double worst_mismatch = 0.0, worst_lag = 0.0;
+  int frames = 0;
+  for (int tick = 0; tick <= 2500; ++tick) {  // 5 s, a camera frame every 50 ticks (10 Hz)
+    const double t = tick * h;
+    if (tick % 50 == 0) {
+      const Eigen::Vector3d truth = p0 + v * t;
+      const TrackedObject& o = tracker.observe("ball", at(truth + Eigen::Vector3d(noise(rng), noise(rng), noise(rng))), t, t);
+      if (o.restarted) m.valid = false;
+      ++frames;
+    }
+    const bool had = m.valid;
+    followEstimate(m, *tracker.find("ball"), t, h, cfg);
+    if (had) worst_mismatch = std::max(worst_mismatch, (m.position - (prev_p + prev_v * h)).norm());
+    if (t > 2.0) worst_lag = std::max(worst_lag, (m.position - (p0 + v * t)).norm());
+    prev_p = m.position;
+    prev_v = m.velocity;
+  }
+  EXPECT_EQ(frames, 51);
+  EXPECT_LT(worst_mismatch, 1e-12) << "each step moves by the velocity given at the step before";
+  EXPECT_LT(worst_lag, 0.008) << "follows the true motion within the pose noise";
+  EXPECT_LT((m.velocity - v).norm(), 0.03);
+
+  // The prediction ends (no frame for more than `predict`): it comes to rest near the last estimate.
+  const double t_last = 5.0;
+  for (int k = 1; k <= 300; ++k) followEstimate(m, *tracker.find("ball"), t_last + k * h, h, cfg);
+  EXPECT_LT(m.velocity.norm(), 0.002);
+  const TrackedObject& o = *tracker.find("ball");
+  EXPECT_LT((m.position - (o.position + o.velocity * cfg.predict)).norm(), 0.001);
+
+  // Stale: it stops where it is.
+  std::vector<std::string> stale;
+  tracker.update(t_last + 1.0, stale);
+  ASSERT_EQ(stale.size(), 1u);
+  const Eigen::Vector3d kept = m.position;
+  for (int k = 0; k < 10; ++k) followEstimate(m, *tracker.find("ball"), t_last + 1.0 + k * h, h, cfg);
+  EXPECT_EQ(m.velocity, Eigen::Vector3d::Zero());
+  EXPECT_LT((m.position - kept).norm(), 1e-5);
+
+  // blend 0: the old behaviour, it jumps to the estimate.
+  TrackerConfig jump = cfg;
+  jump.blend = 0.0;
+  ObjectMotion j;
+  followEstimate(j, *tracker.find("ball"), t_last + 2.0, h, jump);
+  EXPECT_EQ(j.position, tracker.find("ball")->position);
+}
+
+TEST(MarkersTracking, BlendIsValidated) {
+  EXPECT_THROW(parseTrackerConfig(json{{"blend", -1}}, "t"), std::invalid_argument);
+  EXPECT_DOUBLE_EQ(parseTrackerConfig(json{{"blend", 0.05}}, "t").blend, 0.05);
+}

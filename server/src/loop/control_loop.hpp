@@ -117,6 +117,7 @@ class ControlLoop {
   void checkObjects(Clock::time_point now);
   void applyMarkers(const MarkerFrame& frame, Clock::time_point now);
   void checkTracked(Clock::time_point now);
+  void applyRole(std::size_t object);
   void lapse(const char* reason);
   void renew(Clock::time_point now);
   void holdTargets();
@@ -169,6 +170,8 @@ class ControlLoop {
   std::optional<perception::ObjectTracker> tracker_;
   std::vector<CameraSnap> cameras_;
   std::vector<TrackedSnap> tracked_;
+  std::vector<perception::ObjectMotion> motion_;  // per object: what the controller is given
+  std::vector<std::uint8_t> rejected_;            // per object: no free object slot (reported once)
   std::vector<std::string> became_stale_;
   double received_ = 0.0;  // arrival [Unix s] of the command being applied
   SkeletonDriver skeleton_;

@@ -8,6 +8,7 @@
 #include "capstack/tasks/gaze_task.hpp"
 
 #include <algorithm>
+#include <string_view>
 
 namespace capstack::server {
 namespace {
@@ -55,6 +56,8 @@ void ControlLoop::setPerception(const pc::PerceptionConfig* config) {
       tracked_.push_back(std::move(ts));
     }
     became_stale_.reserve(perception_->objects.size());
+    motion_.assign(perception_->objects.size(), pc::ObjectMotion{});
+    rejected_.assign(perception_->objects.size(), 0);
   }
   snapshots_.forEach([&](Snapshot& s) { s.cameras = cameras_; s.tracked = tracked_; });
 }
@@ -81,9 +84,6 @@ void ControlLoop::applyMarkers(const MarkerFrame& f, Clock::time_point now) {
   const Eigen::Isometry3d X_WC = pc::cameraPose(camera, &controller_->kinematics());
   cs.position = X_WC.translation();
   cs.orientation = Eigen::Quaterniond(X_WC.linear());
-  auto& c = *controller_;
-  auto& cm = c.collisions();
-  auto& stack = c.stack();
   // The frame shows the scene at its capture time: when the stamp is on this machine's clock
   // (latency between 0 and reset_after), the observation is dated back by the latency, so that
   // the prediction between frames starts from when the picture was taken.
@@ -109,52 +109,18 @@ void ControlLoop::applyMarkers(const MarkerFrame& f, Clock::time_point now) {
     if (!tag.has_pose || !spec) continue;
     bool appeared = false;
     const pc::TrackedObject& o = tracker_->observe(spec->name, X_WT * spec->X_TO, t, f.stamp, &appeared);
-    TrackedSnap& tr = tracked_[static_cast<std::size_t>(spec - perception_->objects.data())];
+    const auto i = static_cast<std::size_t>(spec - perception_->objects.data());
+    TrackedSnap& tr = tracked_[i];
     const bool was_stale = tr.stale;
+    if (o.restarted) motion_[i].valid = false;  // a (re)start places it; later frames are blended in
     tr.camera = f.camera;
-    tr.position = o.position;
-    tr.orientation = o.orientation;
     tr.velocity = o.velocity;
     tr.stale = false;
     tr.seen = true;
     tr.last_seen = time_;
     tr.observations = o.observations;
-    std::string missing;
-    switch (spec->role) {
-      case pc::Role::Obstacle: {
-        const int slot = cm.setObject(spec->name, spec->shape, pose(o.position, o.orientation), o.velocity);
-        if (slot < 0) {
-          if (appeared) event({{"event", "object_rejected"}, {"object", spec->name}, {"source", "markers"},
-                               {"message", "no free object slot (capacity " + std::to_string(cm.objects().size()) + ")"}});
-          continue;
-        }
-        object_meta_[spec->name] = {now, 0.0, false};  // staleness comes from the tracker
-        break;
-      }
-      case pc::Role::Gaze: {
-        auto* g = dynamic_cast<tasks::GazeTask*>(stack.find(spec->gaze_task));
-        if (g) g->setTarget(o.position);
-        else missing = spec->gaze_task;
-        break;
-      }
-      case pc::Role::Grasp: {
-        auto* reach = dynamic_cast<tasks::FrameTask*>(stack.find(spec->reach_task));
-        if (reach && reach->mode() != tasks::FrameTask::Mode::Orientation) reach->setTargetPosition(o.position, o.velocity);
-        else missing = spec->reach_task;
-        if (!spec->gaze_task.empty()) {
-          auto* g = dynamic_cast<tasks::GazeTask*>(stack.find(spec->gaze_task));
-          if (g) g->setTarget(o.position);
-          else if (missing.empty()) missing = spec->gaze_task;
-        }
-        break;
-      }
-    }
-    if (missing != tr.missing_task) {
-      tr.missing_task = missing;
-      if (!missing.empty())
-        event({{"event", "object_task_missing"}, {"object", spec->name}, {"task", missing},
-               {"message", "the object map's task '" + missing + "' is not a matching task on the stack"}});
-    }
+    if (appeared) rejected_[i] = 0;
+    if (spec->role == pc::Role::Obstacle) object_meta_[spec->name] = {now, 0.0, false};  // staleness comes from the tracker
     if (appeared) {
       json e{{"event", "object_appeared"}, {"object", spec->name}, {"source", "markers"}, {"camera", f.camera},
              {"tag", tag.id}, {"role", pc::roleName(spec->role)}, {"session", nullptr}};
@@ -164,23 +130,66 @@ void ControlLoop::applyMarkers(const MarkerFrame& f, Clock::time_point now) {
   }
 }
 
+// Every tick, for every object seen and not stale: the controller's copy of its motion follows
+// the tracker's estimate continuously (perception::followEstimate), and the role writes it.
+void ControlLoop::applyRole(std::size_t i) {
+  const pc::ObjectSpec& spec = perception_->objects[i];
+  TrackedSnap& tr = tracked_[i];
+  const pc::ObjectMotion& m = motion_[i];
+  auto& c = *controller_;
+  auto& stack = c.stack();
+  const char* suspended = nullptr;
+  std::string_view missing;
+  switch (spec.role) {
+    case pc::Role::Obstacle: {
+      if (c.collisions().setObject(spec.name, spec.shape, pose(m.position, m.orientation), m.velocity) < 0 && !rejected_[i]) {
+        rejected_[i] = 1;
+        event({{"event", "object_rejected"}, {"object", spec.name}, {"source", "markers"},
+               {"message", "no free object slot (capacity " + std::to_string(c.collisions().objects().size()) + ")"}});
+      }
+      break;
+    }
+    case pc::Role::Gaze: {
+      auto* g = dynamic_cast<tasks::GazeTask*>(stack.find(spec.gaze_task));
+      if (g) g->setTarget(m.position);
+      else missing = spec.gaze_task;
+      break;
+    }
+    case pc::Role::Grasp: {
+      // Ownership: while the skeleton stream owns the arms (first frame until skeleton_clear), a
+      // grasp target does not steer a task the skeleton yields, nor the hand's gaze (one unit).
+      if (skeleton_.ownsArms() && skeleton_.yields(spec.reach_task)) {
+        suspended = "skeleton";
+        break;
+      }
+      auto* reach = dynamic_cast<tasks::FrameTask*>(stack.find(spec.reach_task));
+      if (reach && reach->mode() != tasks::FrameTask::Mode::Orientation) reach->setTargetPosition(m.position, m.velocity);
+      else missing = spec.reach_task;
+      if (!spec.gaze_task.empty()) {
+        auto* g = dynamic_cast<tasks::GazeTask*>(stack.find(spec.gaze_task));
+        if (g) g->setTarget(m.position);
+        else if (missing.empty()) missing = spec.gaze_task;
+      }
+      break;
+    }
+  }
+  if (suspended != tr.suspended_by) {
+    tr.suspended_by = suspended;
+    event({{"event", suspended ? "object_suspended" : "object_resumed"}, {"object", spec.name}, {"task", spec.reach_task},
+           {"by", suspended ? json(suspended) : json(nullptr)}});
+  }
+  if (missing != tr.missing_task) {
+    tr.missing_task = missing;  // within the reserved capacity: task names are short
+    if (!missing.empty())
+      event({{"event", "object_task_missing"}, {"object", spec.name}, {"task", tr.missing_task},
+             {"message", "the object map's task '" + tr.missing_task + "' is not a matching task on the stack"}});
+  }
+}
+
 void ControlLoop::checkTracked(Clock::time_point now) {
   if (!tracker_) return;
   const double t = seconds(now);
-  // Between camera frames a moving obstacle moves on with its estimated velocity, so that the
-  // collision task sees a continuous motion (consistent with its velocity term) rather than a
-  // jump at each frame.
   auto& cm = controller_->collisions();
-  for (std::size_t i = 0; i < perception_->objects.size(); ++i) {
-    const pc::ObjectSpec& spec = perception_->objects[i];
-    TrackedSnap& tr = tracked_[i];
-    if (spec.role != pc::Role::Obstacle || !tr.seen || tr.stale) continue;
-    const pc::TrackedObject* o = tracker_->find(spec.name);
-    if (!o || o->velocity.isZero() || cm.findObject(spec.name) < 0) continue;
-    const double ahead = std::clamp(t - o->last_seen, 0.0, perception_->tracking.predict);
-    tr.position = o->position + o->velocity * ahead;
-    cm.setObject(spec.name, spec.shape, pose(tr.position, o->orientation), o->velocity);
-  }
   became_stale_.clear();
   tracker_->update(t, became_stale_);
   for (const std::string& name : became_stale_) {
@@ -189,13 +198,14 @@ void ControlLoop::checkTracked(Clock::time_point now) {
     if (i == perception_->objects.size()) continue;
     const pc::ObjectSpec& spec = perception_->objects[i];
     TrackedSnap& tr = tracked_[i];
+    pc::ObjectMotion& m = motion_[i];
     tr.stale = true;
     tr.velocity.setZero();
+    m.velocity.setZero();  // stops where the controller has it
     json e{{"event", "object_stale"}, {"object", name}, {"source", "markers"}, {"role", pc::roleName(spec.role)}};
     if (spec.role == pc::Role::Obstacle && cm.findObject(name) >= 0) {
       if (perception_->tracking.keep_stale) {
-        // Kept where it was last seen, no longer moving.
-        cm.setObject(name, spec.shape, pose(tr.position, tr.orientation), Eigen::Vector3d::Zero());
+        cm.setObject(name, spec.shape, pose(m.position, m.orientation), Eigen::Vector3d::Zero());
         object_meta_[name].stale = true;
         e["kept"] = true;
       } else {
@@ -204,8 +214,26 @@ void ControlLoop::checkTracked(Clock::time_point now) {
         e["kept"] = false;
         event({{"event", "object_removed"}, {"object", name}, {"source", "markers"}, {"reason", "stale"}, {"session", nullptr}});
       }
+    } else if (spec.role == pc::Role::Grasp && !tr.suspended_by) {
+      // The reach target stays where the object was, without feed-forward.
+      if (auto* reach = dynamic_cast<tasks::FrameTask*>(controller_->stack().find(spec.reach_task)))
+        if (reach->mode() != tasks::FrameTask::Mode::Orientation) reach->setTargetPosition(m.position);
     }
     event(e);
+  }
+  // Between camera frames an object moves on with its estimated velocity, and a frame's
+  // correction is blended in over tracking.blend: the collision task sees a continuous motion
+  // that agrees with its velocity term (a jump of the obstacle towards the arm is a violation of
+  // d_s the velocity damper cannot prevent), and the targets move smoothly.
+  for (std::size_t i = 0; i < perception_->objects.size(); ++i) {
+    TrackedSnap& tr = tracked_[i];
+    if (!tr.seen || tr.stale) continue;
+    const pc::TrackedObject* o = tracker_->find(perception_->objects[i].name);
+    if (!o) continue;
+    pc::followEstimate(motion_[i], *o, t, period_, perception_->tracking);
+    tr.position = motion_[i].position;
+    tr.orientation = motion_[i].orientation;
+    applyRole(i);
   }
 }
 

@@ -92,6 +92,12 @@ json SkeletonDriver::frame(const protocol::SkeletonFrame& f, double received, do
   return {{"frame", snap_.frames}, {"torso", out.torso_valid}, {"targets", applied}};
 }
 
+bool SkeletonDriver::yields(const std::string& task) const {
+  for (const auto& name : setup_.yield)
+    if (name == task) return true;
+  return false;
+}
+
 void SkeletonDriver::yieldTasks(controller::Controller& c) const {
   for (const auto& name : setup_.yield)
     if (auto* f = dynamic_cast<tasks::FrameTask*>(c.stack().find(name))) f->holdCurrent(c.kinematics());

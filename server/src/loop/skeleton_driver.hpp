@@ -41,6 +41,12 @@ class SkeletonDriver {
   // Drop the skeleton's targets (the end-effector tasks take over where the robot is).
   void clear(controller::Controller& c);
 
+  // Arm ownership: from the first applied frame until skeleton_clear the skeleton stream owns
+  // the arms — the multi-point targets stay on while the stream pauses (the watchdog holds the
+  // robot), so nothing else may steer the tasks it yields (skeleton.yield) in between.
+  bool ownsArms() const { return snap_.frames > 0; }
+  bool yields(const std::string& task) const;
+
   const scenario::SkeletonSetup& setup() const { return setup_; }
   const SkeletonSnap& snap() const { return snap_; }
 

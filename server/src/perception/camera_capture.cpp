@@ -22,16 +22,26 @@ CameraCapture::~CameraCapture() {
   stop();
 }
 
-void CameraCapture::start() {
+bool CameraCapture::start() {
   impl_ = std::make_unique<Impl>();
-  bool numeric = !source_.empty();
+  bool numeric = !source_.empty() && source_.size() < 6;
   for (const char ch : source_) numeric = numeric && ch >= '0' && ch <= '9';
-  if (numeric) impl_->capture.open(std::stoi(source_), cv::CAP_ANY);
-  else impl_->capture.open(source_, cv::CAP_ANY);
-  if (!impl_->capture.isOpened()) throw std::runtime_error("--camera: cannot open '" + source_ + "'");
+  try {
+    if (numeric) impl_->capture.open(std::stoi(source_), cv::CAP_ANY);
+    else impl_->capture.open(source_, cv::CAP_ANY);
+  } catch (const std::exception& e) {  // some backends throw instead of failing
+    std::fprintf(stderr, "capstack-server: --camera '%s': %s\n", source_.c_str(), e.what());
+  }
+  if (!impl_->capture.isOpened()) {
+    const std::string message = "--camera: cannot open '" + source_ + "' (no such device or file, or not a video OpenCV can read)";
+    std::fprintf(stderr, "capstack-server: %s; running without it\n", message.c_str());
+    worker_.reportError(camera_, message);
+    return false;
+  }
   impl_->is_file = !numeric && source_.rfind("/dev/", 0) != 0;
   stop_ = false;
   thread_ = std::thread([this] { run(); });
+  return true;
 }
 
 void CameraCapture::stop() {
@@ -47,7 +57,13 @@ void CameraCapture::run() {
   cv::Mat frame;
   std::uint64_t frames = 0;
   while (!stop_.load()) {
-    if (!impl_->capture.read(frame) || frame.empty()) {
+    bool ok = false;
+    try {
+      ok = impl_->capture.read(frame) && !frame.empty();
+    } catch (const std::exception& e) {
+      worker_.reportError(camera_, "--camera '" + source_ + "': " + e.what());
+    }
+    if (!ok) {
       std::printf("capstack-server: --camera '%s': end of stream after %llu frames\n", source_.c_str(),
                   static_cast<unsigned long long>(frames));
       return;

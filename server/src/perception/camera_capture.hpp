@@ -19,8 +19,9 @@ class CameraCapture {
   CameraCapture(const CameraCapture&) = delete;
   CameraCapture& operator=(const CameraCapture&) = delete;
 
-  // Throws std::runtime_error when the source cannot be opened.
-  void start();
+  // False when the source cannot be opened: the message goes to stderr and to the camera's state
+  // (error, camera_error event); the server runs on without it.
+  bool start();
   void stop();
 
  private:

@@ -1,6 +1,7 @@
 #include "perception/marker_worker.hpp"
 
 #include "loop/control_loop.hpp"
+#include "record/recorder.hpp"
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -60,8 +61,11 @@ std::string MarkerWorker::offerEncoded(const std::string& camera, std::shared_pt
   p.bytes = bytes;
   p.stamped = stamp.has_value();
   p.stamp = stamp.value_or(unixNow());
+  const double received = unixNow();
   std::string code = offer(camera, std::move(p), message);
   if (code.empty()) {
+    // --record: every accepted image, as an image record with its file next to the recording.
+    if (Recorder* r = loop_.options().recorder) r->recordImage(received, camera, bytes, type[6] == 'p' ? "png" : "jpg");
     std::lock_guard lock(mutex_);
     images_[camera] = {std::move(bytes), type, slots_[camera].received};
   }
@@ -97,6 +101,14 @@ std::string MarkerWorker::offer(const std::string& camera, Pending p, std::strin
   }
   wake_.notify_one();
   return {};
+}
+
+void MarkerWorker::reportError(const std::string& camera, std::string message) {
+  auto frame = std::make_shared<MarkerFrame>();
+  frame->camera = camera;
+  frame->stamp = unixNow();
+  frame->error = std::move(message);
+  loop_.submitMarkers(std::move(frame));
 }
 
 std::optional<CameraImage> MarkerWorker::latestImage(const std::string& camera) const {

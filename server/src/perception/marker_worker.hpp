@@ -50,6 +50,10 @@ class MarkerWorker {
   // A decoded frame (BGR or grey) from a local capture source.
   std::string offerImage(const std::string& camera, cv::Mat image, std::optional<double> stamp, std::string& message);
 
+  // A capture source's failure (cannot open, read error): the camera's state shows it and a
+  // camera_error event is sent, through the control loop like a frame that could not be used.
+  void reportError(const std::string& camera, std::string message);
+
   std::optional<CameraImage> latestImage(const std::string& camera) const;
   const perception::PerceptionConfig& config() const { return config_; }
 

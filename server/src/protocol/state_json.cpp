@@ -266,6 +266,9 @@ std::string stateFrame(const Snapshot& s, std::uint64_t seq, const std::vector<s
       w.key("missing_task");
       if (o.missing_task.empty()) w.raw("null");
       else w.string(o.missing_task);
+      w.key("suspended_by");
+      if (o.suspended_by) w.string(o.suspended_by);
+      else w.raw("null");
       w.close('}');
     }
     w.close(']');

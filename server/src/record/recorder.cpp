@@ -104,7 +104,10 @@ void Recorder::run() {
 // Writer thread only.
 void Recorder::write(const Item& item) {
   if (t0_ < 0.0) t0_ = item.received;
-  const std::string t = fixed(std::max(0.0, item.received - t0_), 6);
+  // Items come from several threads (images from the network, commands from the control loop), so
+  // arrival times can be a little out of queue order: t never goes back (the format is in time order).
+  last_t_ = std::max(last_t_, item.received - t0_);
+  const std::string t = fixed(last_t_, 6);
   if (!item.camera.empty()) {
     fs::create_directories(image_dir_);
     char name[32];

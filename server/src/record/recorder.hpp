@@ -46,7 +46,7 @@ class Recorder {
   std::condition_variable wake_;
   std::vector<Item> queue_, writing_;
   bool stop_ = false;
-  double t0_ = -1.0;
+  double t0_ = -1.0, last_t_ = 0.0;
   std::uint64_t images_ = 0, written_ = 0, failed_ = 0;
   std::thread thread_;
 };

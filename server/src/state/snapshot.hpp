@@ -69,6 +69,7 @@ struct TrackedSnap {
   double last_seen = 0.0;  // control time of the last observation [s]
   std::uint64_t observations = 0;
   std::string missing_task;  // a target task named by the object map that is not on the stack
+  const char* suspended_by = nullptr;  // "skeleton": a grasp target waits while the skeleton stream owns the arms
 };
 
 struct TaskSnap {

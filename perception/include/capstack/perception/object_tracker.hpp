@@ -21,6 +21,7 @@ struct TrackerConfig {
   bool keep_stale = true;     // stale obstacles stay in the collision matrix at their last pose
   double reset_after = 1.0;   // [s] a gap this long restarts the filter at the new observation
   double predict = 0.2;       // [s] an obstacle moves on with its velocity this long after an observation
+  double blend = 0.1;         // [s] time constant over which the controller's copy catches up a correction (0: jump)
 };
 
 TrackerConfig parseTrackerConfig(const nlohmann::json& j, const std::string& where);
@@ -33,7 +34,26 @@ struct TrackedObject {
   double last_stamp = 0.0;    // capture stamp of the last observation [s]
   std::uint64_t observations = 0;
   bool stale = false;
+  bool restarted = false;     // the filter (re)started at the last observation (new, or after reset_after)
 };
+
+// The motion an object is handed to the controller with (collision matrix pose and velocity,
+// task targets). It follows the tracker's estimate — the filtered pose predicted with the
+// velocity for up to `predict` after the last observation — continuously: each step moves it by
+// exactly the velocity it was given at the previous step, and that velocity is the estimate's
+// plus the rate at which the remaining correction is caught up (time constant `blend`), clamped
+// to `max_speed`. So a collision constraint that uses the velocity sees every motion of the
+// obstacle beforehand; a new camera frame never makes it jump (only a (re)start does). A stale
+// object stops where it is.
+struct ObjectMotion {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();
+  bool valid = false;  // false: the next step starts at the estimate
+};
+
+// One control step of `h` seconds ending at tracker time `now` (the same clock as observe()).
+void followEstimate(ObjectMotion& m, const TrackedObject& o, double now, double h, const TrackerConfig& config);
 
 class ObjectTracker {
  public:
