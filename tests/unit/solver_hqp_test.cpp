@@ -382,6 +382,57 @@ TEST(SolverHqp, MatchesReferenceCascadeOnRandomProblems) {
   EXPECT_EQ(max_iter_hits, 0);
 }
 
+// The warm start (working sets, row sides, levels deferred because they ended satisfied, the
+// speculative first jump) must not change the answer when the next problem differs: each
+// problem is followed by perturbed versions of itself (bounds and coefficients moved enough
+// that levels turn from feasible to infeasible and back), all solved warm and checked against
+// the reference.
+TEST(SolverHqp, WarmStartAfterPerturbedPredecessorsMatchesReference) {
+  std::mt19937 rng(977);
+  std::normal_distribution<double> N01(0.0, 1.0);
+  HqpSolver solver;
+  int checked = 0;
+  double worst_cost = 0.0, worst_x = 0.0;
+  for (int c = 0; c < kCategories; ++c) {
+    for (int t = 0; t < kProblemsPerCategory / 4; ++t) {
+      Generated g = randomProblem(rng, static_cast<Category>(c));
+      HqpProblem prob = toProblem(g);
+      solver.reserve(prob);
+      HqpSolution sol = solver.makeSolution();
+      for (int step = 0; step < 4; ++step) {
+        if (step > 0) {
+          const double scale = step == 2 ? 0.5 : 0.05;  // a large change between small ones
+          for (auto& lv : g.levels) {
+            for (auto& r : lv) {
+              for (Index j = 0; j < g.n; ++j) r.a[j] += 0.2 * scale * N01(rng);
+              const double shift = scale * N01(rng);
+              const bool eq = r.l == r.u;
+              if (std::isfinite(r.l)) r.l += shift;
+              if (std::isfinite(r.u)) r.u = eq ? r.l : r.u + shift;
+            }
+          }
+          prob = toProblem(g);
+        }
+        const Status st = solver.solve(prob, sol);
+        ASSERT_EQ(st, Status::Solved) << "category " << c << " problem " << t << " step " << step;
+        const RefResult ref = referenceCascade(g.n, g.levels);
+        for (std::size_t k = 0; k < g.levels.size(); ++k) {
+          const double mine = levelCost(g.levels[k], sol.x);
+          const double err = std::abs(mine - ref.cost[k]) / std::max(1.0, ref.cost[k]);
+          worst_cost = std::max(worst_cost, err);
+          ASSERT_LE(err, 1e-8) << "category " << c << " problem " << t << " step " << step << " level " << k;
+        }
+        const double xerr = (sol.x - ref.x).norm() / (1.0 + ref.x.norm());
+        worst_x = std::max(worst_x, xerr);
+        EXPECT_LE(xerr, 1e-6) << "category " << c << " problem " << t << " step " << step;
+        ++checked;
+      }
+    }
+  }
+  std::printf("checked %d warm-started problems: worst relative level-cost error %.3g, worst x error %.3g\n",
+              checked, worst_cost, worst_x);
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------

@@ -65,6 +65,11 @@ constexpr double kMaxDamping = 1e8;
 
 enum class RowState : std::uint8_t { Pending, Soft, Hard, Frozen, Dropped };
 
+// How a level's active-set run ended. Rejected: a speculative first jump was infeasible and
+// nothing was changed (solveLevel with speculative = true).
+enum class Outcome : std::uint8_t { Done, OutOfIterations, Rejected };
+
+
 // Side of a row in a working set: the bound it is held at.
 constexpr std::int8_t kInside = 0, kUpper = 1, kLower = -1;
 
@@ -107,6 +112,9 @@ struct HqpSolver::Impl {
   std::vector<std::vector<Index>> warm_w;
   std::vector<std::vector<std::int8_t>> warm_w_side;
   std::vector<Index> warm_rows;   // row count of each level at the last solve
+  // Level ended with every row satisfied (nothing frozen) at the last solve: it may be deferred.
+  std::vector<char> warm_feasible;
+  std::vector<Index> deferred;     // rows of a deferred level (hard provisionally)
 
   // Nullspace basis of frozen rows.
   MatrixXd Z, Ztmp;
@@ -168,6 +176,9 @@ struct HqpSolver::Impl {
       warm_w_side[k].reserve(static_cast<std::size_t>(n));
     }
     warm_rows.assign(L + 1, -1);
+    warm_feasible.assign(L + 1, 0);
+    deferred.clear();
+    deferred.reserve(T);
 
     Z.resize(n, n);
     Ztmp.resize(n, n);
@@ -196,6 +207,7 @@ struct HqpSolver::Impl {
     for (auto& s : warm_w) s.clear();
     for (auto& s : warm_w_side) s.clear();
     std::fill(warm_rows.begin(), warm_rows.end(), -1);
+    std::fill(warm_feasible.begin(), warm_feasible.end(), 0);
   }
 
   // --- row helpers ----------------------------------------------------------------------------
@@ -370,9 +382,44 @@ struct HqpSolver::Impl {
     dense::solveUpper(Gb, rho, tmp.head(r));
   }
 
-  // Primal active-set method for one level. Returns false when the iteration budget ran out
-  // (x is then the last feasible iterate).
-  bool solveLevel(std::size_t k, double mu, int& iters) {
+  // The speculative first jump: x + p (p from solveEqp) is taken whole if it satisfies every
+  // hard row outside the working set and every inside level row (within the feasibility
+  // tolerance; the bounds of hard rows are widened over the rounding, as after a level).
+  // Otherwise nothing changes and false is returned.
+  bool acceptJump() {
+    for (Index gid : hard) {
+      const auto ug = static_cast<std::size_t>(gid);
+      const double c = cx[ug] + dot(gid, p);
+      cp[ug] = c;
+      if (in_w[ug]) continue;
+      if ((c > hi[ug] && c - hi[ug] > feasTol(gid, hi[ug])) || (c < lo[ug] && lo[ug] - c > feasTol(gid, lo[ug])))
+        return false;
+    }
+    for (Index gid : soft) {
+      const auto ug = static_cast<std::size_t>(gid);
+      const double c = cx[ug] + dot(gid, p);
+      cp[ug] = c;
+      if (side[ug] != kInside) continue;
+      if ((c > hi[ug] && c - hi[ug] > feasTol(gid, hi[ug])) || (c < lo[ug] && lo[ug] - c > feasTol(gid, lo[ug])))
+        return false;
+    }
+    for (Index gid : hard) {
+      const auto ug = static_cast<std::size_t>(gid);
+      cx[ug] = cp[ug];
+      if (!in_w[ug]) {
+        lo[ug] = std::min(lo[ug], cx[ug]);
+        hi[ug] = std::max(hi[ug], cx[ug]);
+      }
+    }
+    for (Index gid : soft) cx[static_cast<std::size_t>(gid)] = cp[static_cast<std::size_t>(gid)];
+    x = xhat;
+    return true;
+  }
+
+  // Primal active-set method for one level. OutOfIterations: the budget ran out (x is then the
+  // last feasible iterate). speculative: the hard rows need not hold at x; the warm working set
+  // and sides are tried in one jump that must land feasible (acceptJump), else Rejected.
+  Outcome solveLevel(std::size_t k, double mu, int& iters, bool speculative) {
     const bool warm = opt.warm_start;
     // Soft rows: reduced normals, and sides (warm or from the violation at x).
     double sscale = std::max(1.0, mu);
@@ -389,6 +436,10 @@ struct HqpSolver::Impl {
         sd = kUpper;
       } else if (c < lo[ug]) {
         sd = kLower;
+      } else if (speculative && warm && k < warm_side.size() && j < warm_side[k].size()) {
+        // The jump takes the warm sides as they are, also for rows violated at x.
+        sd = warm_side[k][j];
+        if ((sd == kUpper && hi[ug] == kInf) || (sd == kLower && lo[ug] == -kInf)) sd = kInside;
       } else if (warm && k < warm_side.size() && j < warm_side[k].size()) {
         const auto ws = warm_side[k][j];
         if ((ws == kUpper && hi[ug] < kInf) || (ws == kLower && lo[ug] > -kInf)) sd = ws;
@@ -413,6 +464,20 @@ struct HqpSolver::Impl {
     const double lsq_tol = opt.rank_tolerance * std::max(sscale, row_scale);
     bool first = true;
     bool ok = true;
+    // x is the minimiser of the sub-problem of the current working set (skip to the multipliers).
+    bool at_min = false;
+    if (speculative) {
+      if (r == 0 || iters >= opt.max_iterations) return Outcome::Rejected;
+      ++iters;
+      solveEqp(mu, lsq_tol);
+      if (!acceptJump()) {
+        for (Index gid : w) in_w[static_cast<std::size_t>(gid)] = 0;
+        w.clear();
+        return Outcome::Rejected;
+      }
+      first = false;
+      at_min = true;
+    }
     int degenerate = 0;  // consecutive iterations without progress
     bool bland = false;
     // EXPAND (Gill, Murray, Saunders & Wright 1989): in a degenerate run the blocking bounds are
@@ -422,102 +487,105 @@ struct HqpSolver::Impl {
     double expand = 0.0;
     while (true) {
       if (r == 0) break;
-      if (iters >= opt.max_iterations) {
-        ok = false;
-        break;
-      }
-      ++iters;
-      solveEqp(mu, lsq_tol);
-      // Ratio test along p over inactive hard rows and inside soft rows. A row whose direction
-      // is below the rank threshold cannot block: the QR would drop it as dependent again.
-      const double pn = p.norm();
-      // A row blocks only if the step moves along it by more than rounding: with a relative
-      // threshold a row that the QR would drop as dependent of the working set (a·p ≈ 0 up to
-      // rounding) cannot be added again and again at alpha = 0.
-      const double eps = std::max(2.0 * opt.rank_tolerance * row_scale, 1e-9) * pn;
-      // With the working set fixing every free direction (rho == r) the step only corrects
-      // rounding; treating it as a move would add dependent rows at alpha = 0 and cycle.
-      const bool zero_step = pn <= 1e-11 * (1.0 + x.norm()) || (!first && rho == r);
-      double alpha = 1.0;
-      Index block = -1;
-      std::int8_t block_side = kInside;
-      auto test = [&](Index gid) {
-        const auto ug = static_cast<std::size_t>(gid);
-        const double d = dot(gid, p);
-        cp[ug] = d;
-        if (zero_step) return;
-        // Bland's rule in degenerate runs: among zero-length blocks take the lowest row id.
-        auto take = [&](double a, std::int8_t sd) {
-          if (a < alpha || (bland && a <= 0.0 && alpha <= 0.0 && gid < block)) {
-            alpha = a;
-            block = gid;
-            block_side = sd;
+      if (!at_min) {
+        if (iters >= opt.max_iterations) {
+          ok = false;
+          break;
+        }
+        ++iters;
+        solveEqp(mu, lsq_tol);
+        // Ratio test along p over inactive hard rows and inside soft rows. A row whose direction
+        // is below the rank threshold cannot block: the QR would drop it as dependent again.
+        const double pn = p.norm();
+        // A row blocks only if the step moves along it by more than rounding: with a relative
+        // threshold a row that the QR would drop as dependent of the working set (a·p ≈ 0 up to
+        // rounding) cannot be added again and again at alpha = 0.
+        const double eps = std::max(2.0 * opt.rank_tolerance * row_scale, 1e-9) * pn;
+        // With the working set fixing every free direction (rho == r) the step only corrects
+        // rounding; treating it as a move would add dependent rows at alpha = 0 and cycle.
+        const bool zero_step = pn <= 1e-11 * (1.0 + x.norm()) || (!first && rho == r);
+        double alpha = 1.0;
+        Index block = -1;
+        std::int8_t block_side = kInside;
+        auto test = [&](Index gid) {
+          const auto ug = static_cast<std::size_t>(gid);
+          const double d = dot(gid, p);
+          cp[ug] = d;
+          if (zero_step) return;
+          // Bland's rule in degenerate runs: among zero-length blocks take the lowest row id.
+          auto take = [&](double a, std::int8_t sd) {
+            if (a < alpha || (bland && a <= 0.0 && alpha <= 0.0 && gid < block)) {
+              alpha = a;
+              block = gid;
+              block_side = sd;
+            }
+          };
+          const double e = eps * std::max(1.0, rnorm[ug]);
+          if (d > e && hi[ug] < kInf) {
+            const double slack = expand * std::max(1.0, std::abs(hi[ug]));
+            take(std::max(0.0, (hi[ug] + slack - cx[ug]) / d), kUpper);
+          } else if (d < -e && lo[ug] > -kInf) {
+            const double slack = expand * std::max(1.0, std::abs(lo[ug]));
+            take(std::max(0.0, (lo[ug] - slack - cx[ug]) / d), kLower);
           }
         };
-        const double e = eps * std::max(1.0, rnorm[ug]);
-        if (d > e && hi[ug] < kInf) {
-          const double slack = expand * std::max(1.0, std::abs(hi[ug]));
-          take(std::max(0.0, (hi[ug] + slack - cx[ug]) / d), kUpper);
-        } else if (d < -e && lo[ug] > -kInf) {
-          const double slack = expand * std::max(1.0, std::abs(lo[ug]));
-          take(std::max(0.0, (lo[ug] - slack - cx[ug]) / d), kLower);
-        }
-      };
-      for (Index gid : hard) {
-        if (in_w[static_cast<std::size_t>(gid)]) {
-          cp[static_cast<std::size_t>(gid)] = dot(gid, p);
-        } else {
-          test(gid);
-        }
-      }
-      for (Index gid : soft) {
-        if (side[static_cast<std::size_t>(gid)] == kInside) {
-          test(gid);
-        } else {
-          cp[static_cast<std::size_t>(gid)] = dot(gid, p);
-        }
-      }
-      // Move.
-      for (Index gid : hard) cx[static_cast<std::size_t>(gid)] += alpha * cp[static_cast<std::size_t>(gid)];
-      for (Index gid : soft) cx[static_cast<std::size_t>(gid)] += alpha * cp[static_cast<std::size_t>(gid)];
-      if (alpha >= 1.0) {
-        x = xhat;
-      } else {
-        x += alpha * p;
-      }
-      // No progress (a zero-length block, or a step that only corrects rounding) keeps the
-      // count; only a real move resets it. After three, Bland's rule breaks the cycle.
-      const bool moved = !zero_step && alpha > 0.0;
-      degenerate = moved ? 0 : degenerate + 1;
-      bland = bland || degenerate > 2;
-      if (bland) expand = std::min(expand + 0.01 * opt.feasibility_tolerance, 0.5 * opt.feasibility_tolerance);
-      if (block >= 0) {
-        const auto ub = static_cast<std::size_t>(block);
-        if (first) {
-          // A warm working set need not be tight short of xhat: keep only the tight rows.
-          std::size_t keep = 0;
-          for (Index gid : w) {
-            const auto ug = static_cast<std::size_t>(gid);
-            const double b = bound(gid, side[ug]);
-            if (std::abs(cx[ug] - b) <= feasTol(gid, b)) {
-              w[keep++] = gid;
-            } else {
-              in_w[ug] = 0;
-            }
+        for (Index gid : hard) {
+          if (in_w[static_cast<std::size_t>(gid)]) {
+            cp[static_cast<std::size_t>(gid)] = dot(gid, p);
+          } else {
+            test(gid);
           }
-          w.resize(keep);
         }
-        if (state[ub] == RowState::Hard) {
-          w.push_back(block);
-          in_w[ub] = 1;
-          side[ub] = block_side;
-          hold[ub] = cx[ub];
+        for (Index gid : soft) {
+          if (side[static_cast<std::size_t>(gid)] == kInside) {
+            test(gid);
+          } else {
+            cp[static_cast<std::size_t>(gid)] = dot(gid, p);
+          }
+        }
+        // Move.
+        for (Index gid : hard) cx[static_cast<std::size_t>(gid)] += alpha * cp[static_cast<std::size_t>(gid)];
+        for (Index gid : soft) cx[static_cast<std::size_t>(gid)] += alpha * cp[static_cast<std::size_t>(gid)];
+        if (alpha >= 1.0) {
+          x = xhat;
         } else {
-          side[ub] = block_side;
+          x += alpha * p;
         }
-        first = false;
-        continue;
+        // No progress (a zero-length block, or a step that only corrects rounding) keeps the
+        // count; only a real move resets it. After three, Bland's rule breaks the cycle.
+        const bool moved = !zero_step && alpha > 0.0;
+        degenerate = moved ? 0 : degenerate + 1;
+        bland = bland || degenerate > 2;
+        if (bland) expand = std::min(expand + 0.01 * opt.feasibility_tolerance, 0.5 * opt.feasibility_tolerance);
+        if (block >= 0) {
+          const auto ub = static_cast<std::size_t>(block);
+          if (first) {
+            // A warm working set need not be tight short of xhat: keep only the tight rows.
+            std::size_t keep = 0;
+            for (Index gid : w) {
+              const auto ug = static_cast<std::size_t>(gid);
+              const double b = bound(gid, side[ug]);
+              if (std::abs(cx[ug] - b) <= feasTol(gid, b)) {
+                w[keep++] = gid;
+              } else {
+                in_w[ug] = 0;
+              }
+            }
+            w.resize(keep);
+          }
+          if (state[ub] == RowState::Hard) {
+            w.push_back(block);
+            in_w[ub] = 1;
+            side[ub] = block_side;
+            hold[ub] = cx[ub];
+          } else {
+            side[ub] = block_side;
+          }
+          first = false;
+          continue;
+        }
       }
+      at_min = false;
       first = false;
       // At the sub-problem minimiser: optimal unless a multiplier has the wrong sign.
       multipliers(mu);
@@ -570,7 +638,18 @@ struct HqpSolver::Impl {
     }
     for (Index gid : w) in_w[static_cast<std::size_t>(gid)] = 0;
     w.clear();
-    return ok;
+    return ok ? Outcome::Done : Outcome::OutOfIterations;
+  }
+
+  // Every row of the current level holds at x (within the feasibility tolerance).
+  bool satisfiedAtX() const {
+    for (Index gid : soft) {
+      const auto ug = static_cast<std::size_t>(gid);
+      const double c = cx[ug];
+      if ((c > hi[ug] && c - hi[ug] > feasTol(gid, hi[ug])) || (c < lo[ug] && lo[ug] - c > feasTol(gid, lo[ug])))
+        return false;
+    }
+    return true;
   }
 
   // After level k: freeze equality rows and violated rows at their values (nullspace update),
@@ -670,7 +749,7 @@ struct HqpSolver::Impl {
     int iters = 0;
     bool ok = true;
     sol.levels_solved = 0;
-    for (std::size_t k = 0; k < L && ok; ++k) {
+    auto gather = [&](std::size_t k) {
       soft.clear();
       for (Index i = 0; i < prob.levels[k].rows(); ++i) {
         const Index gid = offset[k] + i;
@@ -680,20 +759,88 @@ struct HqpSolver::Impl {
         soft.push_back(gid);
         cx[ug] = dot(gid, x);
       }
+    };
+    auto damping = [&](std::size_t k) {
+      const double mu = prob.levels[k].damping;
+      return std::isfinite(mu) && mu > 0.0 ? std::min(mu, kMaxDamping) : 0.0;
+    };
+    bool defer = opt.warm_start;
+    std::size_t k = 0;
+    while (k < L && ok) {
+      gather(k);
       for (Index gid : hard) cx[static_cast<std::size_t>(gid)] = dot(gid, x);
-      double mu = prob.levels[k].damping;
-      mu = std::isfinite(mu) && mu > 0.0 ? std::min(mu, kMaxDamping) : 0.0;
-      if (!soft.empty()) {
-        ok = solveLevel(k, mu, iters);
-        if (ok) freezeLevel();
+      if (soft.empty()) {
+        warm_feasible[k] = 1;
+        sol.levels_solved = static_cast<int>(k) + 1;
+        ++k;
+        continue;
       }
-      if (ok) sol.levels_solved = static_cast<int>(k) + 1;
+      const double mu = damping(k);
+      // An undamped level that x already satisfies is optimal (zero violation) as it is.
+      if (mu == 0.0 && satisfiedAtX()) {
+        freezeLevel();
+        warm_feasible[k] = frozen_new.empty();
+        sol.levels_solved = static_cast<int>(k) + 1;
+        ++k;
+        continue;
+      }
+      // Deferral: levels of inequalities that ended satisfied last time need no solve of their
+      // own if the warm jump of the first level below them satisfies them too. Their rows are
+      // made hard at once; an accepted jump proves their optimal violation zero. If the jump is
+      // rejected they are solved normally (and nothing more is deferred in this solve).
+      auto deferrable = [&](std::size_t j) {
+        if (!warm_feasible[j] || damping(j) != 0.0) return false;
+        for (Index gid : soft)
+          if (!(lo[static_cast<std::size_t>(gid)] < hi[static_cast<std::size_t>(gid)])) return false;
+        return true;
+      };
+      if (defer && k + 1 < L && deferrable(k)) {
+        deferred.clear();
+        const std::size_t hard_before = hard.size();
+        const std::size_t level_k_rows = soft.size();
+        std::size_t j = k;
+        while (j + 1 < L && (j == k || deferrable(j))) {
+          for (Index gid : soft) {
+            state[static_cast<std::size_t>(gid)] = RowState::Hard;
+            hard.push_back(gid);
+            deferred.push_back(gid);
+          }
+          gather(++j);
+        }
+        if (!soft.empty()) {
+          const Outcome o = solveLevel(j, damping(j), iters, true);
+          if (o != Outcome::Rejected) {
+            ok = o == Outcome::Done;
+            sol.levels_solved = static_cast<int>(j);
+            if (ok) {
+              freezeLevel();
+              warm_feasible[j] = frozen_new.empty();
+              sol.levels_solved = static_cast<int>(j) + 1;
+            }
+            k = j + 1;
+            continue;
+          }
+        }
+        for (Index gid : soft) state[static_cast<std::size_t>(gid)] = RowState::Pending;
+        hard.resize(hard_before);
+        for (std::size_t i = 0; i < deferred.size(); ++i)
+          state[static_cast<std::size_t>(deferred[i])] = i < level_k_rows ? RowState::Soft : RowState::Pending;
+        soft.assign(deferred.begin(), deferred.begin() + static_cast<std::ptrdiff_t>(level_k_rows));
+        defer = false;
+      }
+      ok = solveLevel(k, mu, iters, false) == Outcome::Done;
+      if (ok) {
+        freezeLevel();
+        warm_feasible[k] = frozen_new.empty();
+        sol.levels_solved = static_cast<int>(k) + 1;
+      }
+      ++k;
     }
     if (ok && r > 0) {
       // Tie-break: minimum ||x|| over what the levels left free.
       soft.clear();
       for (Index gid : hard) cx[static_cast<std::size_t>(gid)] = dot(gid, x);
-      ok = solveLevel(L, 1.0, iters);
+      ok = solveLevel(L, 1.0, iters, false) == Outcome::Done;
     }
     sol.iterations = iters;
     if (!x.allFinite()) {
