@@ -318,9 +318,10 @@ struct HqpSolver::Impl {
     auto Gb = G.topLeftCorner(r, std::max<Index>(mw, 0));
     if (rho > 0) dense::solveUpperTransposed(Gb, rho, qp.head(rho));
     const Index s = r - rho;
-    // Least squares over the free directions: active soft rows, then damping rows.
+    // Least squares over the free directions: active soft rows, then damping rows (none when
+    // the working set fixes every direction: the rows need not be rotated then).
     Index mb = 0;
-    for (std::size_t j = 0; j < soft.size(); ++j) {
+    for (std::size_t j = 0; s > 0 && j < soft.size(); ++j) {
       const Index gid = soft[j];
       const auto sg = side[static_cast<std::size_t>(gid)];
       if (sg == kInside) continue;
