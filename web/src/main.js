@@ -486,9 +486,14 @@ class App {
     this.fpsT = now;
     this.fpsFrames = frames;
     const workMs = this.perfMeter.recentWork();
-    // Lower the resolution only when the page wanted to render every frame and could not.
-    if (++this.slowTicks % 4 === 0) this.view.adaptResolution(this.fps, workMs, this.idleFrames === 0);
-    if (this.slowTicks % 4 === 0) this.idleFrames = 0;
+    // Lower the resolution only when the page wanted to render (nearly) every frame and could not
+    // keep up; state frames arriving in bursts leave a few animation frames idle even then.
+    if (++this.slowTicks % 4 === 0) {
+      const rafs = this.rafs - (this.rafsAtCheck || 0);
+      this.view.adaptResolution(this.fps, workMs, this.idleFrames <= 0.25 * rafs);
+      this.idleFrames = 0;
+      this.rafsAtCheck = this.rafs;
+    }
     $('perf').textContent = `${this.fps.toFixed(0)} fps · JS ${workMs.toFixed(1)} ms/frame · ${this.view.renderer.info.render.calls} draws` +
       (this.view.pixelRatio < this.view.maxPixelRatio ? ` · resolution ×${this.view.pixelRatio.toFixed(1)}` : '');
     $('conn-session').textContent = c.session != null ? `${c.session} · ${this.role}` : '—';

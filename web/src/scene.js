@@ -142,6 +142,8 @@ export class SceneView extends EventTarget {
 
   resize() {
     const w = Math.max(1, this.container.clientWidth), h = Math.max(1, this.container.clientHeight);
+    this.width = w;
+    this.height = h;
     this.renderer.setSize(w, h, false);
     this.canvas.style.width = w + 'px';
     this.canvas.style.height = h + 'px';
@@ -465,7 +467,7 @@ export class SceneView extends EventTarget {
     label.className = 'target-label';
     label.textContent = key;
     this.container.appendChild(label);
-    h = { key, task, point, kind, anchor, marker, current, link, gizmo, helper, label, dragging: false, releasedAt: 0, enabled: true };
+    h = { key, task, point, kind, anchor, marker, current, link, gizmo, helper, label, dragging: false, releasedAt: 0, enabled: true, labelX: NaN, labelY: NaN };
     gizmo.addEventListener('dragging-changed', (e) => {
       h.dragging = e.value;
       this.orbit.enabled = !e.value;
@@ -675,13 +677,19 @@ export class SceneView extends EventTarget {
     this.needsRender = false;
     this.renders++;
     this.renderer.render(this.scene, this.camera);
-    // Target names next to their handles (DOM labels, moved with a transform).
-    const w = this.container.clientWidth, hgt = this.container.clientHeight;
+    // Target names next to their handles (DOM labels, moved with a transform). The view's size
+    // is the one resize() saw (reading clientWidth here could force a layout every frame), and a
+    // label is only restyled when it moved (else the page's style and layers are redone per frame).
+    const w = this.width, hgt = this.height;
     for (const h of this.targets.values()) {
       const v = h.anchor.getWorldPosition(this.tmpV).project(this.camera);
       const show = this.gizmosEnabled !== false && v.z < 1;
       if (h.label.hidden === show) h.label.hidden = !show;
-      if (show) h.label.style.transform = `translate(${((v.x + 1) / 2 * w + 12).toFixed(1)}px, ${((1 - v.y) / 2 * hgt - 26).toFixed(1)}px)`;
+      if (!show) continue;
+      const x = Math.round(((v.x + 1) / 2 * w + 12) * 10) / 10, y = Math.round(((1 - v.y) / 2 * hgt - 26) * 10) / 10;
+      if (x === h.labelX && y === h.labelY) continue;
+      h.labelX = x; h.labelY = y;
+      h.label.style.transform = `translate(${x}px, ${y}px)`;
     }
   }
 
