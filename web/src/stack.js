@@ -42,7 +42,7 @@ export class StackPanel {
           `<button class="btn" data-act="down" title="Move to a level of its own below">↓</button>` +
           `<button class="btn" data-act="share" title="Join the level above (same priority)" ${k === 0 ? 'disabled' : ''}>⇡</button>` +
           `<button class="btn" data-act="remove" title="Remove this task">✕</button>` +
-          `</div><div class="bar" title="error norm (log scale)"><i style="width:0"></i></div><div class="err"></div>` +
+          `</div><div class="bar" title="error norm (log scale)"><i style="transform:scaleX(0)"></i></div><div class="err"></div>` +
           // one line kept for the tasks that list active rows, so that the panels below do not jump
           `<div class="active-list${t.type === 'collision' || t.type === 'joint_limits' ? ' reserved' : ''}"></div></div>`);
       }
@@ -79,7 +79,9 @@ export class StackPanel {
         if (!r) continue;
         r.err.textContent = `error ${fmtErr(t.error)}`;
         const w = Math.max(0, Math.min(1, (Math.log10(Math.max(t.error, 1e-6)) + 4) / 4.5));
-        r.bar.style.width = `${(w * 100).toFixed(1)}%`;
+        // scaleX, not width: a width transition is a layout and paint of the panel in every
+        // animation frame (most of the time, at 4 Hz updates); a transform is only composited.
+        r.bar.style.transform = `scaleX(${w.toFixed(3)})`;
         r.bar.style.background = t.error > 0.05 ? 'var(--amber)' : 'var(--accent)';
         if (r.type === 'collision') {
           const act = [];
