@@ -394,7 +394,13 @@ class App {
     });
     $('pe-enabled').addEventListener('change', (e) => {
       const p = this.pairByIndex.get(this.selectedPair);
-      if (p) this.command(e.target.checked ? 'enable_pair' : 'disable_pair', pairRef(p, this.state)).then((a) => { if (!a) e.target.checked = p.enabled; });
+      if (!p) return;
+      // Until the server answers, a model reload (from an earlier event) must not flip the box back.
+      this.pairEdits.add('pe-enabled');
+      this.command(e.target.checked ? 'enable_pair' : 'disable_pair', pairRef(p, this.state)).then((a) => {
+        this.pairEdits.delete('pe-enabled');
+        if (!a) e.target.checked = p.enabled;
+      });
     });
     $('pe-plot').addEventListener('change', (e) => this.togglePlot(this.selectedPair, e.target.checked));
     $('pe-apply').addEventListener('click', () => {
@@ -414,7 +420,7 @@ class App {
     $('pair-editor').hidden = !p;
     if (!p) return;
     $('pe-name').textContent = p.name;
-    $('pe-enabled').checked = p.enabled;
+    if (!this.pairEdits.has('pe-enabled')) $('pe-enabled').checked = p.enabled;
     $('pe-plot').checked = this.plotPairs.has(p.index);
     for (const [id, k] of [['pe-eps', 'epsilon'], ['pe-ds', 'd_s'], ['pe-di', 'd_i']]) {
       if (document.activeElement !== $(id) && !this.pairEdits.has(id)) $(id).value = p[k];
