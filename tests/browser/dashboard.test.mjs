@@ -169,11 +169,16 @@ test('dragging a target gizmo as operator moves the robot', async () => {
   await page.mouse.up();
   const sent = await page.evaluate(() => window.capstack.teleopSent());
   assert.ok(sent >= 3, `set_targets sent while dragging: ${sent}`);
-  // At a steady rate (40 ms nominal): the median gap between sends, generous for a loaded machine.
+  // At a steady rate (40 ms nominal): never faster than the period, and no slower than the page's
+  // own main thread lets its timers run — on a machine without a GPU every rendered frame blocks
+  // the main thread for the WebGL readback, so the bound follows the measured frame interval.
   const times = await page.evaluate(() => window.capstack.teleopTimes());
+  const frame = (await page.evaluate(() => window.capstack.perf())).interval.p50;
   const gaps = times.slice(1).map((t, k) => t - times[k]).sort((a, b) => a - b);
   const median = gaps[Math.floor(gaps.length / 2)];
-  assert.ok(median >= 35 && median <= 100, `median gap between set_targets ${median} ms (${gaps.length} gaps)`);
+  const slowest = Math.max(100, 2 * frame + 40);
+  assert.ok(median >= 35 && median <= slowest,
+    `median gap between set_targets ${median} ms (${gaps.length} gaps; bound ${slowest.toFixed(0)} ms, frame interval ${frame.toFixed(1)} ms)`);
   const moved = await until(async () => {
     const s = await state();
     const dt = maxAbsDiff(s.targets.left_wrist.position, target0);
