@@ -6,7 +6,7 @@ root="$(cd "$(dirname "$0")/../.." && pwd)"
 build="${CAPSTACK_BUILD:-$root/build/release}"
 if [ -z "${CAPSTACK_BUILD:-}" ]; then "$root/scripts/setup.sh" release; fi
 log="$(mktemp)"
-"$build/bin/capstack-server" --port 0 >"$log" 2>&1 &
+"$build/bin/capstack-server" --port 0 ${CAPSTACK_SERVER_ARGS:-} >"$log" 2>&1 &
 pid=$!
 trap 'kill -INT $pid 2>/dev/null; wait $pid 2>/dev/null; rm -f "$log"' EXIT
 for _ in $(seq 100); do grep -q "listening on" "$log" && break; sleep 0.1; done

@@ -1,33 +1,49 @@
 // capstack-server-bench: N WebSocket clients on loopback subscribed at the stream rate. For each
 // phase (idle, 1 client, N clients, N clients + 1 stalled client) it reports the latency from a
-// state frame's tick (its "stamp") to receipt (p50, p99), the control loop's wake-up jitter p99
-// (from /metrics histogram deltas) and the server's CPU use (/proc/PID/stat).
+// state frame's tick (its "stamp") to receipt (p50, p99), the control loop's wake-up jitter
+// (p50, p99, from /metrics histogram deltas), the server's CPU use (/proc/PID/stat) and the
+// machine's load average.
 //   capstack-server-bench --port P --pid PID [--clients 32] [--seconds 10]
+//
+// The clients are one thread and one epoll set of non-blocking sockets with a minimal WebSocket
+// reader (server frames are unmasked): the receipt time is taken right after the bytes that
+// complete a frame are read, before anything is parsed, and only the stamp at the frame's start is
+// parsed. "kernel" latency is the stamp → the kernel's receive timestamp (SO_TIMESTAMPNS) of the
+// read that completed the frame: the same path without the bench client's own scheduling delay.
 #include <boost/asio/connect.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
-#include <boost/asio/steady_timer.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
-#include <boost/beast/websocket.hpp>
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <sys/epoll.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
-#include <unistd.h>
 
 namespace net = boost::asio;
 namespace beast = boost::beast;
 namespace http = beast::http;
-namespace websocket = beast::websocket;
 using tcp = net::ip::tcp;
 
 namespace {
@@ -62,15 +78,19 @@ std::map<double, double> histogram(const std::string& metrics, const std::string
   return buckets;
 }
 
+// The q-quantile of the observations between two scrapes of a cumulative histogram, linear
+// within a bucket (the +Inf bucket reports its lower bound).
 double quantileDelta(const std::map<double, double>& a, const std::map<double, double>& b, double q) {
+  if (a.empty() || b.empty()) return 0;
   const double total = b.rbegin()->second - a.rbegin()->second;
   if (total <= 0) return 0;
   double prev_le = 0, prev = 0;
   for (const auto& [le, count] : b) {
     const double c = count - a.at(le);
     if (c >= q * total) {
+      if (le >= 1e9) return prev_le;
       const double frac = (q * total - prev) / std::max(c - prev, 1e-9);
-      return prev_le + (std::min(le, 0.1) - prev_le) * frac;  // linear within the bucket
+      return prev_le + (le - prev_le) * frac;
     }
     prev_le = le;
     prev = c;
@@ -91,38 +111,188 @@ double cpuSeconds(int pid) {
   return (utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
 }
 
-struct Client : std::enable_shared_from_this<Client> {
-  explicit Client(net::io_context& ioc) : ws(ioc) {}
-  websocket::stream<beast::tcp_stream> ws;
-  beast::flat_buffer buffer;
-  std::vector<double>* latencies = nullptr;
-  bool recording = false;
+double selfCpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
 
-  void start(const std::string& port) {
-    tcp::resolver resolver(ws.get_executor());
-    beast::get_lowest_layer(ws).connect(resolver.resolve("127.0.0.1", port));
-    beast::get_lowest_layer(ws).socket().set_option(tcp::no_delay(true));
-    ws.handshake("127.0.0.1", "/ws");
-    read();
+double loadAverage() {
+  std::ifstream in("/proc/loadavg");
+  double l = 0;
+  in >> l;
+  return l;
+}
+
+int connectTo(int port, int rcvbuf) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) throw std::runtime_error("socket");
+  if (rcvbuf > 0) setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+  const int one = 1;
+  setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<std::uint16_t>(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) throw std::runtime_error("connect");
+  return fd;
+}
+
+void sendAll(int fd, const std::string& s) {
+  std::size_t off = 0;
+  while (off < s.size()) {
+    const ssize_t n = ::send(fd, s.data() + off, s.size() - off, MSG_NOSIGNAL);
+    if (n <= 0) throw std::runtime_error("send");
+    off += static_cast<std::size_t>(n);
   }
-  void read() {
-    ws.async_read(buffer, [self = shared_from_this()](beast::error_code ec, std::size_t) {
-      if (ec) return;
-      const double now = unixNow();
-      const auto data = self->buffer.cdata();
-      const std::string_view text(static_cast<const char*>(data.data()), std::min<std::size_t>(data.size(), 200));
-      const auto at = text.find("\"stamp\":");
-      if (self->recording && at != std::string_view::npos && text.find("\"type\":\"state\"") != std::string_view::npos)
-        self->latencies->push_back(now - std::strtod(std::string(text.substr(at + 8, 24)).c_str(), nullptr));
-      self->buffer.consume(self->buffer.size());
-      self->read();
-    });
+}
+
+const std::string kUpgrade =
+    "GET /ws HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+    "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n";
+
+// One WebSocket client: blocking handshake, then non-blocking reads driven by the epoll loop.
+struct Client {
+  int fd = -1;
+  std::vector<char> buf;  // unread bytes
+  std::size_t len = 0;
+
+  explicit Client(int port) : buf(1 << 20) {
+    fd = connectTo(port, 0);
+    const int one = 1;
+    setsockopt(fd, SOL_SOCKET, SO_TIMESTAMPNS, &one, sizeof one);
+    sendAll(fd, kUpgrade);
+    std::string head;
+    char c;
+    while (head.size() < 4 || head.compare(head.size() - 4, 4, "\r\n\r\n") != 0) {  // byte-wise: no frame bytes swallowed
+      if (::recv(fd, &c, 1, 0) != 1) throw std::runtime_error("handshake");
+      head.push_back(c);
+    }
+    if (head.rfind("HTTP/1.1 101", 0) != 0) throw std::runtime_error("handshake refused: " + head);
+    ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL, 0) | O_NONBLOCK);
   }
+};
+
+struct Samples {
+  std::vector<double> receipt, kernel;
+};
+
+// Reads every client until stopped; records frames while `recording`.
+class Reader {
+ public:
+  explicit Reader(int port) : port_(port), epoll_(epoll_create1(0)) {}
+  ~Reader() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+    for (auto& c : clients_) ::close(c->fd);
+    ::close(epoll_);
+  }
+  void add(int n) {
+    std::lock_guard lock(mutex_);
+    while (static_cast<int>(clients_.size()) < n) {
+      clients_.push_back(std::make_unique<Client>(port_));
+      epoll_event ev{};
+      ev.events = EPOLLIN;
+      ev.data.ptr = clients_.back().get();
+      epoll_ctl(epoll_, EPOLL_CTL_ADD, clients_.back()->fd, &ev);
+    }
+  }
+  void start() { thread_ = std::thread([this] { run(); }); }
+  void record(bool on) {
+    std::lock_guard lock(mutex_);
+    recording_ = on;
+    if (on) samples_ = {};
+  }
+  Samples take() {
+    std::lock_guard lock(mutex_);
+    return samples_;
+  }
+
+ private:
+  void run() {
+    epoll_event events[64];
+    char control[256];
+    while (!stop_) {
+      const int n = epoll_wait(epoll_, events, 64, 100);
+      for (int i = 0; i < n; ++i) {
+        auto* c = static_cast<Client*>(events[i].data.ptr);
+        for (;;) {
+          if (c->len == c->buf.size()) c->buf.resize(2 * c->buf.size());
+          iovec iov{c->buf.data() + c->len, c->buf.size() - c->len};
+          msghdr msg{};
+          msg.msg_iov = &iov;
+          msg.msg_iovlen = 1;
+          msg.msg_control = control;
+          msg.msg_controllen = sizeof control;
+          const ssize_t got = ::recvmsg(c->fd, &msg, 0);
+          if (got <= 0) break;
+          const double now = unixNow();
+          double kernel = 0;
+          for (cmsghdr* cm = CMSG_FIRSTHDR(&msg); cm; cm = CMSG_NXTHDR(&msg, cm))
+            if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SCM_TIMESTAMPNS) {
+              timespec ts;
+              std::memcpy(&ts, CMSG_DATA(cm), sizeof ts);
+              kernel = static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+            }
+          c->len += static_cast<std::size_t>(got);
+          frames(*c, now, kernel);
+        }
+      }
+    }
+  }
+  // Consume the complete frames in c's buffer. Server frames: FIN|opcode, length (7/16/64 bit),
+  // no mask. A state frame starts {"type":"state","stamp":…; messages are not fragmented by the
+  // server, and a fragment's start is treated like a message's (only whole frames are timed).
+  void frames(Client& c, double now, double kernel) {
+    std::size_t at = 0;
+    for (;;) {
+      const auto* p = reinterpret_cast<const unsigned char*>(c.buf.data() + at);
+      const std::size_t have = c.len - at;
+      if (have < 2) break;
+      std::size_t header = 2, size = p[1] & 0x7f;
+      if (size == 126) {
+        if (have < 4) break;
+        header = 4;
+        size = std::size_t{p[2]} << 8 | p[3];
+      } else if (size == 127) {
+        if (have < 10) break;
+        header = 10;
+        size = 0;
+        for (int k = 0; k < 8; ++k) size = size << 8 | p[2 + k];
+      }
+      if (have < header + size) break;
+      const std::string_view text(c.buf.data() + at + header, std::min<std::size_t>(size, 64));
+      constexpr std::string_view kState = R"({"type":"state","stamp":)";
+      if ((p[0] & 0x0f) == 1 && text.substr(0, kState.size()) == kState) {
+        const double stamp = std::strtod(std::string(text.substr(kState.size())).c_str(), nullptr);
+        std::lock_guard lock(mutex_);
+        if (recording_) {
+          samples_.receipt.push_back(now - stamp);
+          if (kernel > 0) samples_.kernel.push_back(kernel - stamp);
+        }
+      }
+      at += header + size;
+    }
+    if (at > 0) {
+      std::memmove(c.buf.data(), c.buf.data() + at, c.len - at);
+      c.len -= at;
+    }
+  }
+
+  int port_;
+  int epoll_;
+  std::mutex mutex_;
+  std::vector<std::unique_ptr<Client>> clients_;
+  bool recording_ = false;
+  Samples samples_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
 };
 
 struct Result {
   std::string name;
-  double p50 = 0, p99 = 0, jitter_p50 = 0, jitter_p99 = 0, cpu = 0, frames = 0, dropped = 0;
+  double p50 = 0, p99 = 0, k50 = 0, k99 = 0, jitter_p50 = 0, jitter_p99 = 0, cpu = 0, bench_cpu = 0, frames = 0, dropped = 0;
+  double load0 = 0, load1 = 0;
 };
 
 double percentile(std::vector<double> v, double q) {
@@ -153,71 +323,54 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s --port P --pid SERVER_PID [--clients 32] [--seconds 10]\n", argv[0]);
     return 2;
   }
-  net::io_context ioc;
-  auto work = net::make_work_guard(ioc);
-  std::thread io([&] { ioc.run(); });
-  std::vector<std::shared_ptr<Client>> all;
-  std::vector<double> latencies;
-  std::vector<Result> results;
-  std::unique_ptr<tcp::socket> stalled;
+  Reader reader(std::stoi(port));
+  reader.start();
+  int stalled = -1;
 
   auto phase = [&](const std::string& name, int n, bool with_stalled) {
-    while (static_cast<int>(all.size()) < n) {
-      auto c = std::make_shared<Client>(ioc);
-      c->latencies = &latencies;
-      c->start(port);
-      all.push_back(c);
-    }
-    if (with_stalled && !stalled) {
-      stalled = std::make_unique<tcp::socket>(ioc);
-      stalled->open(tcp::v4());
-      stalled->set_option(net::socket_base::receive_buffer_size(2048));
-      stalled->connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), static_cast<unsigned short>(std::stoi(port))));
-      const std::string upgrade =
-          "GET /ws HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-          "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n";
-      net::write(*stalled, net::buffer(upgrade));
-      std::this_thread::sleep_for(std::chrono::seconds(2));  // let its socket buffers fill
+    reader.add(n);
+    if (with_stalled && stalled < 0) {
+      // Upgrades, then never reads: its tiny receive buffer and the server's send buffer fill.
+      stalled = connectTo(std::stoi(port), 2048);
+      sendAll(stalled, kUpgrade);
+      std::this_thread::sleep_for(std::chrono::seconds(2));
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
-    net::post(ioc, [&] {
-      latencies.clear();
-      for (auto& c : all) c->recording = true;
-    });
-    const std::string m0 = get(port, "/metrics");
-    const double cpu0 = cpuSeconds(pid);
-    const auto t0 = std::chrono::steady_clock::now();
-    std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
-    const double cpu1 = cpuSeconds(pid);
-    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    const std::string m1 = get(port, "/metrics");
-    std::vector<double> copy;
-    net::post(ioc, [&] {
-      for (auto& c : all) c->recording = false;
-      copy = latencies;
-    });
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    reader.record(true);
     Result r;
     r.name = name;
-    r.p50 = percentile(copy, 0.5);
-    r.p99 = percentile(copy, 0.99);
+    r.load0 = loadAverage();
+    const std::string m0 = get(port, "/metrics");
+    const double cpu0 = cpuSeconds(pid), self0 = selfCpuSeconds();
+    const auto t0 = std::chrono::steady_clock::now();
+    std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+    const double cpu1 = cpuSeconds(pid), self1 = selfCpuSeconds();
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const std::string m1 = get(port, "/metrics");
+    reader.record(false);
+    r.load1 = loadAverage();
+    const Samples s = reader.take();
+    r.p50 = percentile(s.receipt, 0.5);
+    r.p99 = percentile(s.receipt, 0.99);
+    r.k50 = percentile(s.kernel, 0.5);
+    r.k99 = percentile(s.kernel, 0.99);
     const auto h0 = histogram(m0, "capstack_loop_jitter_seconds"), h1 = histogram(m1, "capstack_loop_jitter_seconds");
     r.jitter_p50 = quantileDelta(h0, h1, 0.5);
     r.jitter_p99 = quantileDelta(h0, h1, 0.99);
     r.cpu = 100.0 * (cpu1 - cpu0) / wall;
-    r.frames = static_cast<double>(copy.size());
+    r.bench_cpu = 100.0 * (self1 - self0) / wall;
+    r.frames = static_cast<double>(s.receipt.size());
     r.dropped = counter(m1, "capstack_state_frames_dropped_total") - counter(m0, "capstack_state_frames_dropped_total");
-    results.push_back(r);
-    std::printf("%-26s latency p50 %7.3f ms  p99 %7.3f ms | loop jitter p50 %6.1f us  p99 %6.1f us | server CPU %5.1f %% | %6.0f frames received, %4.0f dropped\n",
-                r.name.c_str(), r.p50 * 1e3, r.p99 * 1e3, r.jitter_p50 * 1e6, r.jitter_p99 * 1e6, r.cpu, r.frames, r.dropped);
+    std::printf("%-24s latency p50 %6.3f ms p99 %6.3f ms (kernel p50 %6.3f p99 %6.3f) | jitter p50 %5.1f us p99 %6.1f us"
+                " | CPU server %5.1f %% bench %5.1f %% | %6.0f frames, %4.0f dropped | load %.2f-%.2f\n",
+                r.name.c_str(), r.p50 * 1e3, r.p99 * 1e3, r.k50 * 1e3, r.k99 * 1e3, r.jitter_p50 * 1e6, r.jitter_p99 * 1e6,
+                r.cpu, r.bench_cpu, r.frames, r.dropped, r.load0, r.load1);
     std::fflush(stdout);
   };
   phase("idle (no clients)", 0, false);
   phase("1 client", 1, false);
   phase(std::to_string(clients) + " clients", clients, false);
   phase(std::to_string(clients) + " clients + 1 stalled", clients, true);
-  work.reset();
-  ioc.stop();
-  io.join();
+  if (stalled >= 0) ::close(stalled);
   return 0;
 }

@@ -63,6 +63,7 @@ int main(int argc, char** argv) {
     lo.lease_timeout = options.lease_timeout;
     lo.spin_seconds = std::min(options.spin, 0.5 / options.rate);
     lo.realtime_priority = options.realtime_priority;
+    lo.slice_seconds = options.slice;
     lo.token_required = !options.token.empty();
     lo.token = options.token;
     std::unique_ptr<Recorder> recorder;

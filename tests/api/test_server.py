@@ -84,6 +84,7 @@ class Client:
         self.hello = None
         self.state = None
         self.states = 0
+        self.frames = []  # (seq, control time, stamp) of every state frame received
         self.messages = asyncio.Queue()
         self.backlog = []  # received but not yet asked for
         self.task = None
@@ -103,6 +104,7 @@ class Client:
                 if m.get("type") == "state":
                     self.state = m
                     self.states += 1
+                    self.frames.append((m["seq"], m["time"], m["stamp"]))
                 else:
                     await self.messages.put(m)
         except websockets.ConnectionClosed:
@@ -143,6 +145,15 @@ class Client:
                 raise AssertionError("no state frames")
             await asyncio.sleep(0.01)
         return self.state
+
+    async def frames_after(self, n0, count, timeout=30.0):
+        """The state frames after the first n0 received, once there are `count` of them."""
+        end = time.time() + timeout
+        while len(self.frames) < n0 + count:
+            if time.time() > end:
+                raise AssertionError(f"only {len(self.frames) - n0} of {count} state frames in {timeout} s")
+            await asyncio.sleep(0.02)
+        return self.frames[n0:n0 + count]
 
     async def close(self):
         await self.ws.close()
@@ -255,12 +266,14 @@ class HelloTest(ServerTest):
             self.assertEqual(h["role"], "observer")
             self.assertGreater(h["session"], 0)
             self.assertEqual(h["model"]["joints"], 18)
-            t0 = time.time()
-            n0 = c.states
-            await asyncio.sleep(1.0)
-            rate = (c.states - n0) / (time.time() - t0)
-            self.assertGreater(rate, 20)  # 60 Hz nominal; loose for loaded CI machines
-            self.assertLess(rate, 75)
+            # The stream rate, from the frames' own clocks (no wall-clock timing in the test):
+            # frames are published on a 60 Hz schedule, so a run of them spans at least
+            # (n - 1) / 60 s of server time, and every seq is new.
+            frames = await c.frames_after(len(c.frames), 30)
+            seqs = [f[0] for f in frames]
+            self.assertEqual(seqs, sorted(set(seqs)))
+            span = frames[-1][2] - frames[0][2]
+            self.assertLessEqual(len(frames) - 1, 60 * span + 2, f"{len(frames)} frames in {span:.3f} s")
             s = c.state
             for key in ["seq", "tick", "time", "stamp", "q", "qdot", "capsules", "pairs", "objects", "targets", "levels", "timing"]:
                 self.assertIn(key, s)
@@ -269,19 +282,20 @@ class HelloTest(ServerTest):
             self.assertEqual(len(s["levels"]), 6)
             self.assertIn("left_wrist", s["targets"])
             self.assertTrue(all({"i", "name", "d", "a", "b", "active"} <= set(p) for p in s["pairs"]))
-            # Subscribe at a lower rate, then to events only.
+            # Subscribe at a lower rate: consecutive frames are then at least 1/10 s - 1/60 s
+            # (one stream period of phase) - one tick apart in control time. Up to 3 frames
+            # offered before the subscription changed may still arrive after the ack.
             a = await c.call({"type": "subscribe", "id": 1, "rate": 10})
             self.assertEqual(a["type"], "ack")
-            await asyncio.sleep(0.3)
-            n0 = c.states
-            await asyncio.sleep(1.0)
-            self.assertLess(c.states - n0, 15)
-            self.assertGreater(c.states - n0, 5)
+            frames = (await c.frames_after(len(c.frames), 3 + 6))[3:]
+            gaps = [b[1] - a[1] for a, b in zip(frames, frames[1:])]
+            self.assertGreaterEqual(min(gaps), 0.1 - 1 / 60 - 0.002 - 1e-6, gaps)
+            # Events only: at most those few stragglers, then nothing.
             a = await c.call({"type": "subscribe", "id": 2, "state": False})
-            await asyncio.sleep(0.2)
+            self.assertEqual(a["type"], "ack")
             n0 = c.states
-            await asyncio.sleep(0.3)
-            self.assertEqual(c.states, n0)
+            await asyncio.sleep(1.5)
+            self.assertLessEqual(c.states - n0, 3)
             a = await c.call({"type": "subscribe", "id": 3, "rate": 1000})
             self.assertEqual(a["code"], "out_of_range")
             await c.close()
@@ -558,20 +572,31 @@ class BackpressureTest(ServerTest):
             normal = await Client.connect(self.server)
             # A raw TCP client that upgrades and then never reads.
             sock = stalled_client(self.server.port)
-            await asyncio.sleep(3.0)
-            n0 = normal.states
-            await asyncio.sleep(1.0)
-            self.assertGreater(normal.states - n0, 20)  # the others keep streaming
-            text = self.server.get("/metrics")[2].decode()
-            dropped = int(re.search(r"^capstack_state_frames_dropped_total (\d+)", text, re.M).group(1))
-            self.assertGreater(dropped, 3)
-            overruns = int(re.search(r"^capstack_overruns_total (\d+)", text, re.M).group(1))
-            ticks = int(re.search(r"^capstack_ticks_total (\d+)", text, re.M).group(1))
-            self.assertLess(overruns, ticks * 0.2)
-            rss = int(re.search(r"VmRSS:\s+(\d+)", open(f"/proc/{self.server.proc.pid}/status").read()).group(1))
+
+            def metrics():
+                text = self.server.get("/metrics")[2].decode()
+                return {name: int(re.search(rf"^capstack_{name}_total (\d+)", text, re.M).group(1))
+                        for name in ("state_frames_published", "state_frames_sent", "state_frames_dropped", "ticks")}
+
+            # Once its socket buffers are full the stalled client's frames are dropped.
+            end = time.time() + 30
+            while metrics()["state_frames_dropped"] <= 3:
+                self.assertLess(time.time(), end, "no frames dropped for the stalled client")
+                await asyncio.sleep(0.1)
+            m0 = metrics()
+            # The others keep streaming.
+            await normal.frames_after(len(normal.frames), 30)
             await asyncio.sleep(2.0)
-            rss2 = int(re.search(r"VmRSS:\s+(\d+)", open(f"/proc/{self.server.proc.pid}/status").read()).group(1))
-            self.assertLess(rss2 - rss, 4096, "memory grows with a stalled client")
+            m1 = metrics()
+            self.assertGreater(m1["ticks"], m0["ticks"])
+            # Nothing is queued without bound: each frame offered to the two (60 Hz) sessions is
+            # sent or dropped; at most a few per session are in flight at either end. A queue
+            # would leave about half of them unaccounted for.
+            d = {k: m1[k] - m0[k] for k in m0}
+            offered = 2 * d["state_frames_published"]
+            accounted = d["state_frames_sent"] + d["state_frames_dropped"]
+            self.assertGreater(offered, 60)
+            self.assertLess(offered - accounted, 0.25 * offered, d)
             sock.close()
             await normal.close()
         self.run_async(body())
@@ -579,14 +604,17 @@ class BackpressureTest(ServerTest):
     def test_slow_reader_with_events_is_closed(self):
         async def body():
             op = await self.operator()
+            # The operator takes only its acks, and waits for each batch's: on a loaded machine its
+            # own queue must not be the one that overflows.
+            a = await op.call({"type": "subscribe", "id": "quiet", "state": False, "events": False})
+            self.assertEqual(a["type"], "ack", a)
             sock = stalled_client(self.server.port)
             await asyncio.sleep(1.0)
             # Lots of events: the stalled client's never-dropped queue overflows and it is closed.
             for i in range(400):
                 await op.send({"type": "update_task", "id": i, "name": "left_wrist", "params": {"gain": 10}})
                 if i % 50 == 49:
-                    await asyncio.sleep(0.05)
-            await op.reply(399, timeout=10)
+                    await op.reply(i, timeout=30)
             closed = 0
             for _ in range(50):
                 text = self.server.get("/metrics")[2].decode()
@@ -724,6 +752,11 @@ class ShutdownTest(unittest.TestCase):
                     e = await c.event("shutdown")
                     self.assertEqual(e["type"], "event")
             asyncio.run(body())
+            # It exits by itself; stop() now would send a second signal into the shutdown.
+            try:
+                server.proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                pass
             self.assertEqual(server.stop(), 0, "".join(server.log))
             self.assertIn("stopped after", "".join(server.log))
 

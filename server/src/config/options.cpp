@@ -70,6 +70,10 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
     const double v = parseNumber(what, value);
     if (!(v >= 0 && v <= 99) || v != std::floor(v)) throw std::invalid_argument(what + ": must be an integer in [0, 99]");
     o.realtime_priority = static_cast<int>(v);
+  } else if (key == "slice-us") {
+    const double v = parseNumber(what, value);
+    if (!(v == 0 || (v >= 100 && v <= 100000))) throw std::invalid_argument(what + ": must be 0 or in [100, 100000] microseconds");
+    o.slice = v * 1e-6;
   }
   else if (key == "max-image-bytes") {
     const double v = positive(what, parseNumber(what, value), 256.0 * 1024 * 1024);
@@ -121,7 +125,7 @@ std::string usage(const char* argv0) {
          " [--config FILE] [--scenario FILE] [--bind ADDR] [--port N] [--rate HZ] [--stream-rate HZ]\n"
          "       [--token TOKEN] [--allow-origin ORIGIN]... [--web-root DIR] [--max-message-bytes N]\n"
          "       [--lease-timeout S] [--max-commands-per-second N] [--max-queued-messages N] [--io-threads N]\n"
-         "       [--spin-us N] [--realtime-priority P] [--record FILE]\n"
+         "       [--spin-us N] [--slice-us N] [--realtime-priority P] [--record FILE]\n"
          "       [--max-image-bytes N] [--camera DEVICE|FILE] [--camera-name NAME]\n"
          "Flags also accept --flag=value. See docs/server.md.\n";
 }

@@ -24,6 +24,7 @@ struct ServerOptions {
   int io_threads = 2;
   double spin = 100e-6;       // control loop: spin this long before each deadline [s] (0: sleep only)
   int realtime_priority = 0;  // control loop: SCHED_FIFO priority (1..99), 0: normal policy
+  double slice = 100e-6;      // control loop under the normal policy: scheduler time slice [s] (0: the kernel's)
   // Marker perception (docs/markers.md).
   std::size_t max_image_bytes = 8 * 1024 * 1024;  // a posted camera image
   std::string camera_source;  // --camera: a V4L2 device (number or /dev/videoN) or a video file

@@ -12,6 +12,8 @@
 #include <pthread.h>
 #include <sched.h>
 #include <sys/prctl.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <cmath>
@@ -40,6 +42,16 @@ double unixNow() {
 }
 
 Eigen::Vector3d v3(const pr::Vec3& v) { return {v[0], v[1], v[2]}; }
+
+// struct sched_attr of sched_setattr(2); glibc has no wrapper and <linux/sched/types.h> clashes
+// with <sched.h>.
+struct SchedAttr {
+  std::uint32_t size = sizeof(SchedAttr), sched_policy = 0;
+  std::uint64_t sched_flags = 0;
+  std::int32_t sched_nice = 0;
+  std::uint32_t sched_priority = 0;
+  std::uint64_t sched_runtime = 0, sched_deadline = 0, sched_period = 0;
+};
 
 bool isFrameKind(const std::string& k) { return k == "position" || k == "orientation" || k == "pose"; }
 
@@ -93,11 +105,25 @@ void ControlLoop::configureThread() {
     sched_param sp{};
     sp.sched_priority = options_.realtime_priority;
     const int err = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
-    if (err != 0)
-      std::fprintf(stderr, "warning: SCHED_FIFO priority %d refused (%s); the control loop runs at normal priority\n",
-                   options_.realtime_priority, std::strerror(err));
-    else
+    if (err == 0) {
       std::printf("  control loop: SCHED_FIFO priority %d\n", options_.realtime_priority);
+      return;
+    }
+    std::fprintf(stderr, "warning: SCHED_FIFO priority %d refused (%s); the control loop runs at normal priority\n",
+                 options_.realtime_priority, std::strerror(err));
+  }
+  if (options_.slice_seconds > 0) {
+    // Without a short slice, a loop waking while the network threads (or anything else) run
+    // waits for their slice (~1–3 ms) to end: that was most of its jitter under load. No
+    // privilege is needed; older kernels ignore or refuse it (then: the default slice).
+    SchedAttr attr;
+    attr.sched_policy = SCHED_OTHER;
+    attr.sched_runtime = static_cast<std::uint64_t>(options_.slice_seconds * 1e9);
+    if (syscall(SYS_sched_setattr, 0, &attr, 0U) == 0)
+      std::printf("  control loop: normal policy, %.0f us time slice\n", options_.slice_seconds * 1e6);
+    else
+      std::fprintf(stderr, "warning: a %.0f us time slice was refused (%s); the control loop has the kernel's default slice\n",
+                   options_.slice_seconds * 1e6, std::strerror(errno));
   }
 }
 

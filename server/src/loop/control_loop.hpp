@@ -49,6 +49,10 @@ struct LoopOptions {
   // at that priority (needs CAP_SYS_NICE or an rtprio limit; refused → a warning, normal policy).
   double spin_seconds = 0.0;
   int realtime_priority = 0;
+  // Under the normal policy: ask the scheduler (EEVDF, Linux ≥ 6.6) for this time slice. A slice
+  // shorter than the other threads' lets the waking loop preempt them instead of waiting for
+  // theirs to end. 0: the kernel's default.
+  double slice_seconds = 0.0;
   bool token_required = false;
   std::string token;
   Recorder* recorder = nullptr;  // --record: accepted input-stream commands go here

@@ -39,11 +39,16 @@ void Histogram<N>::render(std::string& out, const char* name, const char* help) 
        static_cast<unsigned long long>(cumulative));
 }
 
+constexpr std::array<double, 36> kJitterBounds{
+    1e-6,   2e-6,   5e-6,   1e-5,   2e-5,   3e-5,   4e-5,   5e-5,   6e-5,   7e-5,   8e-5,   9e-5,
+    1e-4,   1.1e-4, 1.2e-4, 1.3e-4, 1.4e-4, 1.5e-4, 1.6e-4, 1.7e-4, 1.8e-4, 1.9e-4, 2e-4,   2.2e-4,
+    2.5e-4, 3e-4,   3.5e-4, 4e-4,   5e-4,   7.5e-4, 1e-3,   2e-3,   5e-3,   1e-2,   2e-2,   5e-2};
+
 constexpr std::array<double, 16> kDetectionBounds{1e-3, 2e-3, 3e-3, 5e-3, 7.5e-3, 1e-2, 1.5e-2, 2e-2,
                                                   3e-2, 5e-2, 7.5e-2, 0.1, 0.15, 0.25, 0.5, 1.0};
 
 Metrics::Metrics()
-    : tick_seconds(kTimeBounds), solve_seconds(kTimeBounds), jitter_seconds(kTimeBounds), publish_seconds(kTimeBounds),
+    : tick_seconds(kTimeBounds), solve_seconds(kTimeBounds), publish_seconds(kTimeBounds), jitter_seconds(kJitterBounds),
       detection_seconds(kDetectionBounds) {}
 
 std::string Metrics::render() const {
@@ -99,5 +104,6 @@ std::string Metrics::render() const {
 }
 
 template class Histogram<16>;
+template class Histogram<36>;
 
 }  // namespace capstack::server

@@ -29,10 +29,14 @@ class Histogram {
 };
 
 using TimeHistogram = Histogram<16>;
+// The loop's wake-up lateness: 10–20 µs steps around the 200 µs jitter goal, so that a p99 near
+// it is read within a few per cent rather than interpolated across a 200–300–500 µs bucket.
+using JitterHistogram = Histogram<36>;
 
 struct Metrics {
   Metrics();
-  TimeHistogram tick_seconds, solve_seconds, jitter_seconds, publish_seconds;
+  TimeHistogram tick_seconds, solve_seconds, publish_seconds;
+  JitterHistogram jitter_seconds;
   std::atomic<std::uint64_t> ticks{0}, overruns{0}, held_ticks{0};
   std::atomic<std::uint64_t> commands_accepted{0}, commands_rejected{0};
   std::atomic<std::uint64_t> frames_published{0}, frames_sent{0}, frames_dropped{0};
