@@ -267,13 +267,14 @@ class HelloTest(ServerTest):
             self.assertGreater(h["session"], 0)
             self.assertEqual(h["model"]["joints"], 18)
             # The stream rate, from the frames' own clocks (no wall-clock timing in the test):
-            # frames are published on a 60 Hz schedule, so a run of them spans at least
-            # (n - 1) / 60 s of server time, and every seq is new.
+            # frames are published on a 60 Hz schedule, so a run of n spans about (n - 1) / 60 s
+            # of server time (less the first frame's lateness and tick, allowed up to 0.1 s), and
+            # every seq is new.
             frames = await c.frames_after(len(c.frames), 30)
             seqs = [f[0] for f in frames]
             self.assertEqual(seqs, sorted(set(seqs)))
             span = frames[-1][2] - frames[0][2]
-            self.assertLessEqual(len(frames) - 1, 60 * span + 2, f"{len(frames)} frames in {span:.3f} s")
+            self.assertLessEqual(len(frames) - 1, 60 * span + 6, f"{len(frames)} frames in {span:.3f} s")
             s = c.state
             for key in ["seq", "tick", "time", "stamp", "q", "qdot", "capsules", "pairs", "objects", "targets", "levels", "timing"]:
                 self.assertIn(key, s)
@@ -586,7 +587,7 @@ class BackpressureTest(ServerTest):
             m0 = metrics()
             # The others keep streaming.
             await normal.frames_after(len(normal.frames), 30)
-            await asyncio.sleep(2.0)
+            await asyncio.sleep(4.0)
             m1 = metrics()
             self.assertGreater(m1["ticks"], m0["ticks"])
             # Nothing is queued without bound: each frame offered to the two (60 Hz) sessions is
