@@ -437,10 +437,6 @@ struct HqpSolver::Impl {
         sd = kUpper;
       } else if (c < lo[ug]) {
         sd = kLower;
-      } else if (speculative && warm && k < warm_side.size() && j < warm_side[k].size()) {
-        // The jump takes the warm sides as they are, also for rows violated at x.
-        sd = warm_side[k][j];
-        if ((sd == kUpper && hi[ug] == kInf) || (sd == kLower && lo[ug] == -kInf)) sd = kInside;
       } else if (warm && k < warm_side.size() && j < warm_side[k].size()) {
         const auto ws = warm_side[k][j];
         if ((ws == kUpper && hi[ug] < kInf) || (ws == kLower && lo[ug] > -kInf)) sd = ws;
