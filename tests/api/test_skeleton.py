@@ -267,6 +267,8 @@ class SkeletonDemoTest(SkeletonServerTest):
     SPEED = 1.0
     TOLERANCE = 0.03      # [m] wrist tracking error where no collision constraint acts (90th percentile; measured 10 mm)
     MAX_ERROR = 0.08      # [m] largest such error (lag in the fastest moves; measured 30 mm)
+    MAX_SPAN = 0.75       # forearm roll / wrist joints: at most this fraction of their range (measured ≤ 0.68; before 1.0)
+    MAX_AT_LIMIT = 0.05   # and within 0.05 rad of a limit in at most this share of the frames (measured 0; before 21–50 %)
 
     def test_demo_motion(self):
         async def body():
@@ -335,7 +337,31 @@ class SkeletonDemoTest(SkeletonServerTest):
                   f"90% {p90 * 1000:.1f} mm, max {worst_e * 1000:.1f} mm", file=sys.stderr)
             self.assertLess(p90, self.TOLERANCE)
             self.assertLess(worst_e, self.MAX_ERROR)
-            # 3. At the end the operator rests: the wrists converge onto their targets.
+            # 3. The arm looks like the operator's: no joint sweeps its range or sits at a limit. The
+            # forearm roll and wrist joints are free of the skeleton's points; they used to be dragged
+            # by the yielded hand tasks (held where the hand was at each frame) and wound up to their
+            # limits (forearm roll ±2 rad, at a limit a quarter of the time). The elbow (joint 4) may
+            # be at its limit: a straight operator arm is a straight robot arm.
+            index = {j["name"]: j["index"] for j in model["joints"]}
+            limits = {j["name"]: (j["lower"], j["upper"]) for j in model["joints"]}
+            report = []
+            for side in ("left", "right"):
+                for k in (5, 6, 7):  # (joint 3, the upper-arm roll, still swings when the arm is straight: not asserted)
+                    name = f"arm_{side}_{k}_joint"
+                    lo, hi = limits[name]
+                    v = [st["q"][index[name]] for st in sk]
+                    at_limit = [x < lo + 0.05 or x > hi - 0.05 for x in v]
+                    longest, run = 0, 0
+                    for a in at_limit:
+                        run = run + 1 if a else 0
+                        longest = max(longest, run)
+                    span, share = max(v) - min(v), sum(at_limit) / len(v)
+                    report.append(f"{name} {min(v):+.2f}..{max(v):+.2f} ({share * 100:.0f}% at a limit)")
+                    self.assertLess(span, self.MAX_SPAN * (hi - lo), f"{name} sweeps {span:.2f} of {hi - lo:.2f} rad")
+                    self.assertLess(share, self.MAX_AT_LIMIT, f"{name} at a limit in {share * 100:.0f}% of the frames")
+                    self.assertLess(longest / 60.0, 1.0, f"{name} pinned at a limit for {longest / 60.0:.1f} s")
+            print("  joint excursion: " + "; ".join(report), file=sys.stderr)
+            # 4. At the end the operator rests: the wrists converge onto their targets.
             s = await obs.fresh_state()
             pts, cur = s["targets"]["skeleton"]["points"], s["targets"]["skeleton"]["current"]
             await obs.close()

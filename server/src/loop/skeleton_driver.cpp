@@ -27,6 +27,23 @@ SkeletonDriver::SkeletonDriver(const scenario::SkeletonSetup& setup, const model
   kinematics::forwardKinematics(model, home_kin_, home);
   snap_.source.reserve(64);
   points_.reserve(protocol::kMaxSkeletonPoints);
+  resolveArmLinks(model);
+}
+
+void SkeletonDriver::resolveArmLinks(const model::RobotModel& model) {
+  wrist_links_[0] = model.linkIndex(setup_.retarget.left.wrist);
+  wrist_links_[1] = model.linkIndex(setup_.retarget.right.wrist);
+}
+
+// 0 (left) or 1 (right) when `link` is an arm's wrist link or below it, else −1.
+int SkeletonDriver::armOfLink(const model::RobotModel& model, int link) const {
+  for (int l = link; l >= 0;) {
+    for (int a = 0; a < 2; ++a)
+      if (l == wrist_links_[a]) return a;
+    const int j = model.links[static_cast<std::size_t>(l)].parent_joint;
+    l = j >= 0 ? model.joints[static_cast<std::size_t>(j)].parent_link : -1;
+  }
+  return -1;
 }
 
 json SkeletonDriver::frame(const protocol::SkeletonFrame& f, double received, double now, controller::Controller& c) {
@@ -71,7 +88,7 @@ json SkeletonDriver::frame(const protocol::SkeletonFrame& f, double received, do
   }
   if (!setup_.gaze_task.empty() && out.gaze)
     if (auto* g = dynamic_cast<tasks::GazeTask*>(c.stack().find(setup_.gaze_task))) g->setTarget(*out.gaze);
-  if (applied > 0) yieldTasks(c);
+  if (applied > 0) yieldTasks(c, &out);
 
   ++snap_.frames;
   snap_.stamp = stamp;
@@ -98,9 +115,25 @@ bool SkeletonDriver::yields(const std::string& task) const {
   return false;
 }
 
-void SkeletonDriver::yieldTasks(controller::Controller& c) const {
-  for (const auto& name : setup_.yield)
-    if (auto* f = dynamic_cast<tasks::FrameTask*>(c.stack().find(name))) f->holdCurrent(c.kinematics());
+void SkeletonDriver::yieldTasks(controller::Controller& c, const rt::RetargetOutput* out) const {
+  // Holding a hand task where the hand is at every frame would drag the hand behind the moving
+  // wrist (the wrist joints are free of the skeleton's points): over a wave or a circle the
+  // forearm roll and the wrist winds up to its limits. A target in line with the forearm agrees
+  // with the skeleton's targets instead.
+  for (const auto& name : setup_.yield) {
+    auto* f = dynamic_cast<tasks::FrameTask*>(c.stack().find(name));
+    if (!f) continue;
+    const int arm = out && f->mode() == tasks::FrameTask::Mode::Position ? armOfLink(c.model(), f->link()) : -1;
+    const rt::ArmTargets* t = arm >= 0 ? &out->arms[static_cast<std::size_t>(arm)] : nullptr;
+    if (!t || !t->wrist || !t->elbow || (*t->wrist - *t->elbow).norm() < 1e-3) {
+      f->holdCurrent(c.kinematics());
+      continue;
+    }
+    const auto& X = home_kin_.X_WL;
+    const Eigen::Vector3d p_hand = X[static_cast<std::size_t>(f->link())] * f->frameInLink().translation();
+    const double hand = (p_hand - X[static_cast<std::size_t>(wrist_links_[arm])].translation()).norm();
+    f->setTargetPosition(*t->wrist + hand * (*t->wrist - *t->elbow).normalized(), t->wrist_velocity);
+  }
 }
 
 json SkeletonDriver::calibrate(const std::string& mode, double now) {
@@ -137,6 +170,7 @@ json SkeletonDriver::configure(const json& params, const model::RobotModel& mode
   }
   setup_ = std::move(next);
   retargeter_ = std::move(r);
+  resolveArmLinks(model);
   return {{"skeleton", scenario::toJson(setup_)}};
 }
 
@@ -144,7 +178,7 @@ void SkeletonDriver::clear(controller::Controller& c) {
   if (auto* task = dynamic_cast<tasks::MultiPointTask*>(c.stack().find(setup_.task)))
     for (const char* name : kTargetNames)
       if (const int p = task->findPoint(name); p >= 0) task->clearTarget(p);
-  yieldTasks(c);
+  yieldTasks(c, nullptr);
   const bool calibrated = retargeter_->calibrated();
   retargeter_->reset();
   if (calibrated && tpose_) retargeter_->calibrateTPose(*tpose_);

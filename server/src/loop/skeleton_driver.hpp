@@ -51,7 +51,13 @@ class SkeletonDriver {
   const SkeletonSnap& snap() const { return snap_; }
 
  private:
-  void yieldTasks(controller::Controller& c) const;
+  // The end-effector tasks the skeleton yields: with a frame, a task on a hand (a link below an
+  // arm's wrist link) gets the point that continues the forearm (wrist target + the hand's length
+  // along elbow → wrist), so it agrees with the skeleton's targets and the hand extends the arm
+  // like the operator's; without (clear), or for other links, it holds where it is.
+  void yieldTasks(controller::Controller& c, const retargeting::RetargetOutput* out) const;
+  void resolveArmLinks(const model::RobotModel& model);
+  int armOfLink(const model::RobotModel& model, int link) const;
 
   scenario::SkeletonSetup setup_;
   std::unique_ptr<retargeting::Retargeter> retargeter_;
@@ -59,6 +65,7 @@ class SkeletonDriver {
   std::optional<retargeting::BodyPose> last_pose_, tpose_;
   double last_received_ = 0.0;
   std::vector<Eigen::Vector3d> points_;  // scratch, reserved to the largest frame
+  int wrist_links_[2] = {-1, -1};        // the retargeter's wrist links (left, right)
   SkeletonSnap snap_;
 };
 
