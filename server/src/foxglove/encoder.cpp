@@ -1,5 +1,7 @@
 #include "foxglove/encoder.hpp"
 
+#include "protocol/state_json.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -59,17 +61,6 @@ json distanceColour(double d, double d_s, double d_i) {
   const double r = t < 0.5 ? 1.0 : 2.0 * (1.0 - t);
   const double g = t < 0.5 ? 2.0 * t : 1.0;
   return rgba(r6(r), r6(0.15 + 0.7 * g), 0.1, 1.0);
-}
-
-const char* statusName(solver::Status s) {
-  switch (s) {
-    case solver::Status::Solved: return "solved";
-    case solver::Status::RowsRejected: return "rows_rejected";
-    case solver::Status::MaxIterations: return "max_iterations";
-    case solver::Status::InvalidInput: return "invalid_input";
-    case solver::Status::NumericalFailure: return "numerical_failure";
-  }
-  return "unknown";
 }
 
 }  // namespace
@@ -272,7 +263,7 @@ std::string Encoder::timing() const {
 
 std::string Encoder::robot() const {
   const Snapshot& s = *snapshot_;
-  json out{{"tick", s.tick},          {"time", s.time},         {"status", statusName(s.status)},
+  json out{{"tick", s.tick},          {"time", s.time},         {"status", server::protocol::statusName(s.status)},
            {"held", s.held},          {"estop", s.estop},       {"watchdog", s.watchdog},
            {"stack_version", s.stack_version}};
   if (s.operator_session) out["operator"] = s.operator_session;  // absent: nobody holds the role

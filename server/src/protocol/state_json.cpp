@@ -104,6 +104,8 @@ class Writer {
   bool first_ = true, after_key_ = false;
 };
 
+}  // namespace
+
 const char* statusName(solver::Status s) {
   switch (s) {
     case solver::Status::Solved: return "solved";
@@ -114,8 +116,6 @@ const char* statusName(solver::Status s) {
   }
   return "unknown";
 }
-
-}  // namespace
 
 std::string stateFrame(const Snapshot& s, std::uint64_t seq, const std::vector<std::string>& pair_names) {
   std::string out;
