@@ -111,6 +111,7 @@ class MarkersTest(ServerTest):
             # The first 38 frames: the ball stops 15 cm short of where the wrist was (it would also press the
             # arm against the torso, which no controller could avoid).
             approach = self.images[:38]
+            processed0 = metric(self.server, "capstack_camera_frames_processed_total")
             for k, image in enumerate(approach):
                 await c.send(image_frame("front", image, id_=f"img{k}", stamp=time.time()))
                 a = await c.reply(f"img{k}", timeout=10)
@@ -171,7 +172,11 @@ class MarkersTest(ServerTest):
             self.assertEqual(ball["velocity"], [0, 0, 0])
             tracked = [o for o in s["perception"]["objects"] if o["name"] == "ball"][0]
             self.assertTrue(tracked["stale"])
-            self.assertEqual(tracked["observations"], len(approach))
+            # Every processed frame saw the tag; a frame that came while detection was still busy with the
+            # previous one was dropped (newest wins — under ASan detection can take longer than our 0.1 s).
+            processed = metric(self.server, "capstack_camera_frames_processed_total") - processed0
+            self.assertEqual(tracked["observations"], processed)
+            self.assertGreaterEqual(processed, len(approach) // 2)
             # Seen again: back, with was_stale.
             await c.send(image_frame("front", approach[-1], id_="again"))
             self.assertEqual((await c.reply("again", timeout=10))["type"], "ack")

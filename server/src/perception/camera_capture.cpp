@@ -26,9 +26,14 @@ bool CameraCapture::start() {
   impl_ = std::make_unique<Impl>();
   bool numeric = !source_.empty() && source_.size() < 6;
   for (const char ch : source_) numeric = numeric && ch >= '0' && ch <= '9';
+  // One named backend per kind of source instead of CAP_ANY: CAP_ANY probes every backend in turn
+  // (GStreamer, FireWire through libusb, ...), which is slow, noisy and leaks in those libraries.
+  // Devices through V4L2; files through FFmpeg, else OpenCV's own Motion-JPEG reader.
+  const bool device = numeric || source_.rfind("/dev/", 0) == 0;
   try {
-    if (numeric) impl_->capture.open(std::stoi(source_), cv::CAP_ANY);
-    else impl_->capture.open(source_, cv::CAP_ANY);
+    if (numeric) impl_->capture.open(std::stoi(source_), cv::CAP_V4L2);
+    else if (device) impl_->capture.open(source_, cv::CAP_V4L2);
+    else if (!impl_->capture.open(source_, cv::CAP_FFMPEG)) impl_->capture.open(source_, cv::CAP_OPENCV_MJPEG);
   } catch (const std::exception& e) {  // some backends throw instead of failing
     std::fprintf(stderr, "capstack-server: --camera '%s': %s\n", source_.c_str(), e.what());
   }
@@ -38,7 +43,7 @@ bool CameraCapture::start() {
     worker_.reportError(camera_, message);
     return false;
   }
-  impl_->is_file = !numeric && source_.rfind("/dev/", 0) != 0;
+  impl_->is_file = !device;
   stop_ = false;
   thread_ = std::thread([this] { run(); });
   return true;
