@@ -6,6 +6,7 @@
 #pragma GCC diagnostic ignored "-Wnull-dereference"
 
 #include "capstack/solver/hqp.hpp"
+#include "capstack/solver/dense_qr.hpp"
 
 #include <gtest/gtest.h>
 
@@ -340,7 +341,18 @@ constexpr int kProblemsPerCategory = 60;
 constexpr int kProblemsPerCategory = 400;
 #endif
 
-TEST(SolverHqp, MatchesReferenceCascadeOnRandomProblems) {
+// The kernels run with the instruction set picked at load time (AVX2+FMA where the CPU has it);
+// KernelsOf switches them for a scope, so the baseline (SSE2) set is checked too.
+struct KernelsOf {
+  explicit KernelsOf(dense::KernelIsa isa) : previous(dense::activeKernels()) {
+    available = dense::selectKernels(isa);
+  }
+  ~KernelsOf() { dense::selectKernels(previous); }
+  dense::KernelIsa previous;
+  bool available = false;
+};
+
+void matchesReferenceCascadeOnRandomProblems() {
   std::mt19937 rng(20240611);
   HqpSolver solver;
   int checked = 0, max_iter_hits = 0;
@@ -380,6 +392,14 @@ TEST(SolverHqp, MatchesReferenceCascadeOnRandomProblems) {
   std::printf("checked %d problems: worst relative level-cost error %.3g, worst x error %.3g, "
               "worst KKT residual %.3g\n", checked, worst_cost, worst_x, worst_kkt);
   EXPECT_EQ(max_iter_hits, 0);
+}
+
+TEST(SolverHqp, MatchesReferenceCascadeOnRandomProblems) { matchesReferenceCascadeOnRandomProblems(); }
+
+TEST(SolverHqp, MatchesReferenceCascadeWithBaselineKernels) {
+  KernelsOf k(dense::KernelIsa::Baseline);
+  ASSERT_TRUE(k.available);
+  matchesReferenceCascadeOnRandomProblems();
 }
 
 // The warm start (working sets, row sides, levels deferred because they ended satisfied, the

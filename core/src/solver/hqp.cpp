@@ -233,7 +233,7 @@ struct HqpSolver::Impl {
     } else if (u >= 0) {
       out = Z.row(u).head(r).transpose();
     } else {
-      out.noalias() = Z.leftCols(r).transpose().lazyProduct(rowVec(gid));
+      dense::multiplyTransposed(Z.leftCols(r), coef[static_cast<std::size_t>(gid)], out.data());
     }
   }
   double feasTol(Index gid, double bound) const {
@@ -289,13 +289,23 @@ struct HqpSolver::Impl {
   // From x (feasible), the minimiser xhat of the level objective with the working set w held
   // as equalities (and the frozen rows, through Z). Drops linearly dependent working rows.
   void solveEqp(double mu, double lsq_tol) {
-    // G: reduced normals of the working set, QR with pivoting to find dependent rows.
+    // G: reduced normals of the working set, QR with pivoting to find dependent rows. The
+    // level's active rows follow as carried columns (rotated by Qᵀ in the same pass) unless the
+    // working set can fix every free direction (then they are not needed, see below).
     const auto mw = static_cast<Index>(w.size());
     for (Index j = 0; j < mw; ++j) reduce(w[static_cast<std::size_t>(j)], G.col(j).head(r));
+    Index ma = 0;
+    if (mw < r) {
+      for (std::size_t j = 0; j < soft.size(); ++j) {
+        if (side[static_cast<std::size_t>(soft[j])] == kInside) continue;
+        G.col(mw + ma).head(r) = Mhat.col(static_cast<Index>(j)).head(r);
+        ++ma;
+      }
+    }
     rho = mw == 0 ? 0
-                  : dense::qr(G.topLeftCorner(r, mw), tauG.data(), permG.data(), normsG.data(),
-                              opt.rank_tolerance * row_scale, true);
-    if (rho < mw || mw > 0) {
+                  : dense::qr(G.topLeftCorner(r, mw + ma), tauG.data(), permG.data(), normsG.data(),
+                              opt.rank_tolerance * row_scale, true, ma);
+    if (mw > 0) {
       // Reorder w like the QR columns and drop the dependent tail.
       w_tmp.assign(w.begin(), w.end());
       for (Index j = 0; j < mw; ++j) {
@@ -321,14 +331,21 @@ struct HqpSolver::Impl {
     // Least squares over the free directions: active soft rows, then damping rows (none when
     // the working set fixes every direction: the rows need not be rotated then).
     Index mb = 0;
+    Index carried = 0;
     for (std::size_t j = 0; s > 0 && j < soft.size(); ++j) {
       const Index gid = soft[j];
       const auto sg = side[static_cast<std::size_t>(gid)];
       if (sg == kInside) continue;
       auto t = tmp.head(r);
-      t = Mhat.col(static_cast<Index>(j)).head(r);
-      if (rho > 0) dense::applyQt(Gb, tauG.data(), rho, t);
-      if (s > 0) B.row(mb).head(s) = t.segment(rho, s).transpose();
+      if (carried < ma) {
+        t = G.col(mw + carried).head(r);
+        ++carried;
+      } else {
+        // The working set was dependent (rho < r ≤ mw): rotate here.
+        t = Mhat.col(static_cast<Index>(j)).head(r);
+        if (rho > 0) dense::applyQt(Gb, tauG.data(), rho, t);
+      }
+      B.row(mb).head(s) = t.segment(rho, s).transpose();
       rhs_b[mb] = bound(gid, sg) - cx[static_cast<std::size_t>(gid)] - t.head(rho).dot(qp.head(rho));
       ++mb;
     }
@@ -354,7 +371,7 @@ struct HqpSolver::Impl {
     if (z_identity) {
       p = q;
     } else {
-      p.noalias() = Z.leftCols(r).lazyProduct(q.head(r));
+      dense::multiply(Z.leftCols(r), q.data(), p.data());
     }
     xhat = x + p;
   }
@@ -677,17 +694,21 @@ struct HqpSolver::Impl {
     const Index rk = dense::qr(Gb, tauG.data(), permG.data(), normsG.data(), opt.rank_tolerance * std::max(fscale, row_scale), true);
     if (rk == 0) return;
     const Index s = r - rk;
-    for (Index c = 0; c < s; ++c) {
-      auto yc = Y.col(c).head(r);
-      yc.setZero();
-      yc[rk + c] = 1.0;
-      dense::applyQ(Gb, tauG.data(), rk, yc);
+    if (s == 0) {
+      r = 0;
+      z_identity = false;
+      return;
     }
+    // The nullspace of the reduced frozen rows: the last s columns of Q.
+    auto Ys = Y.topLeftCorner(r, s);
+    Ys.setZero();
+    for (Index c = 0; c < s; ++c) Ys(rk + c, c) = 1.0;
+    dense::applyQColumns(Gb, tauG.data(), rk, Ys);
     if (z_identity) {
       Z.leftCols(s) = Y.topLeftCorner(n, s);
       z_identity = false;
     } else {
-      Ztmp.leftCols(s).noalias() = Z.leftCols(r).lazyProduct(Y.topLeftCorner(r, s));
+      for (Index c = 0; c < s; ++c) dense::multiply(Z.leftCols(r), Y.col(c).data(), Ztmp.col(c).data());
       Z.leftCols(s) = Ztmp.leftCols(s);
     }
     r = s;

@@ -1,6 +1,10 @@
 #pragma once
 // Allocation-free dense Householder kernels used by the HQP solver. All operate in place on
-// caller-owned storage (blocks of preallocated matrices); none allocates or throws.
+// caller-owned column-major storage (blocks of preallocated matrices); none allocates or throws.
+//
+// The loops are written on raw columns (contiguous) with short vector types and compiled twice:
+// for the x86-64 baseline (SSE2) and for AVX2+FMA. The AVX2 set is picked at load time where the
+// CPU has it; selectKernels() switches explicitly (tests run both).
 
 #include <Eigen/Core>
 
@@ -8,24 +12,43 @@ namespace capstack::solver::dense {
 
 using Eigen::Index;
 
+enum class KernelIsa : unsigned char { Baseline, Avx2 };
+
+// The instruction set the kernels use now.
+KernelIsa activeKernels() noexcept;
+// Use `isa` if the CPU supports it (returns whether it is now active). Process-wide; not meant
+// to be switched while another thread solves.
+bool selectKernels(KernelIsa isa) noexcept;
+
 // Householder QR of the m×k block A with optional column pivoting: A·P = Q·R.
 // On return the upper triangle holds R, the strictly lower part of the first `rank` columns holds
 // the Householder vectors (unit leading entry implicit), tau[0..rank) their factors, and perm[j]
 // the original index of the column now at position j. With pivoting the factorisation stops
 // when the largest remaining column norm is ≤ tol; without, when a pivot column is ≤ tol.
+// The last `carried` columns of A are not factored (k = A.cols() − carried) and never pivoted,
+// but every reflector is applied to them: on return they hold Qᵀ times their input (the first
+// `rank` reflectors).
 // Requires tau, perm of length ≥ k and norms of length ≥ 2k. Returns the numerical rank.
-Index qr(Eigen::Ref<Eigen::MatrixXd> A, double* tau, Index* perm, double* norms, double tol, bool pivot);
+Index qr(Eigen::Ref<Eigen::MatrixXd> A, double* tau, Index* perm, double* norms, double tol, bool pivot,
+         Index carried = 0);
 
 // b ← Qᵀ b and b ← Q b using the first `count` reflectors of a qr() result (b has A.rows()).
 void applyQt(const Eigen::Ref<const Eigen::MatrixXd>& QR, const double* tau, Index count,
              Eigen::Ref<Eigen::VectorXd> b);
 void applyQ(const Eigen::Ref<const Eigen::MatrixXd>& QR, const double* tau, Index count,
             Eigen::Ref<Eigen::VectorXd> b);
+// The same on every column of B (B has QR.rows() rows).
+void applyQColumns(const Eigen::Ref<const Eigen::MatrixXd>& QR, const double* tau, Index count,
+                   Eigen::Ref<Eigen::MatrixXd> B);
 
 // Solve R y = b (back substitution) or Rᵀ y = b (forward) with R the leading n×n upper
 // triangle of QR; y overwrites b (length ≥ n).
 void solveUpper(const Eigen::Ref<const Eigen::MatrixXd>& QR, Index n, Eigen::Ref<Eigen::VectorXd> b);
 void solveUpperTransposed(const Eigen::Ref<const Eigen::MatrixXd>& QR, Index n, Eigen::Ref<Eigen::VectorXd> b);
+
+// out = Mᵀ c (out has M.cols() entries) and out = M q (out has M.rows() entries).
+void multiplyTransposed(const Eigen::Ref<const Eigen::MatrixXd>& M, const double* c, double* out);
+void multiply(const Eigen::Ref<const Eigen::MatrixXd>& M, const double* q, double* out);
 
 // Workspace for minNormLeastSquares, sized for up to max_rows × max_cols.
 struct LsqWorkspace {
