@@ -377,3 +377,40 @@ test('reconnects with back-off after the server restarts and restores the subscr
   // errors logged by Chromium for the refused WebSocket attempts are expected here
   consoleErrors.length = 0;
 });
+
+// The dynamic resolution's policy (web/src/resolution.js) against simulated pages: frame rate as a
+// function of the pixel ratio (capped at the 60 Hz display), one check per second.
+test('dynamic resolution settles instead of oscillating', async () => {
+  const { ResolutionGovernor } = await import('../../web/src/resolution.js');
+  const run = (fpsAt, seconds = 600, busyAt = () => true) => {
+    const g = new ResolutionGovernor({ max: 1, min: 0.5 });
+    const changes = [], levels = [];
+    let slowSeconds = 0;
+    for (let t = 0; t < seconds; t++) {
+      const pr = g.ratio, fps = Math.min(60, fpsAt(pr, t));
+      if (fps < 50) slowSeconds++;
+      const next = g.update(t * 1000, fps, busyAt(t));
+      if (next !== pr) changes.push(t);
+      levels.push(next);
+    }
+    return { changes, levels, slowSeconds, final: g.ratio };
+  };
+  // like the 1600×1000 window on a software rasteriser: 43 fps at ×1, 53 at ×0.75, 60 at ×0.5
+  const sw = run((pr) => (pr > 0.9 ? 43 : pr > 0.6 ? 53 : 60));
+  assert.equal(sw.final, 0.75, 'settles at the highest level that keeps up');
+  assert.ok(sw.changes.filter((t) => t >= 300).length <= 4, `at most two probes of ×1 in the last 5 minutes: ${sw.changes}`);
+  assert.ok(sw.slowSeconds < 0.05 * 600, `slow for ${sw.slowSeconds} of 600 s`);
+  // fast enough everywhere: stays at full resolution
+  assert.deepEqual(run(() => 60).changes, []);
+  // too slow everywhere: goes down to the minimum and stays there
+  const slow = run(() => 20);
+  assert.equal(slow.final, 0.5);
+  assert.equal(slow.changes.length, 2);
+  // a burst of load (30 s at half the speed) lowers it; full resolution is back soon after
+  const burst = run((pr, t) => (t >= 60 && t < 90 ? 30 / pr : 60), 200);
+  assert.ok(burst.levels[89] < 1, 'lowered under load');
+  assert.equal(burst.levels.findIndex((l, t) => t >= 90 && l === 1) <= 100, true, 'back at ×1 within 10 s');
+  assert.equal(burst.final, 1);
+  // a page that is not asked to render every frame (a 30 Hz stream) is not lowered
+  assert.deepEqual(run(() => 30, 120, () => false).changes, []);
+});

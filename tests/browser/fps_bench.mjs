@@ -6,9 +6,11 @@
 // page's compositing and the browser's frame pacing).
 //   node tests/browser/fps_bench.mjs [--seconds 10] [--window 1600x1000,800x500] [--dpr 1,2]
 //        [--pixel-ratio 1,0.5,0.25] [--flags='--a,--b;--c'] [--control] [--web-root DIR]
+//        [--query 'alpha=1;antialias=1']
 // --pixel-ratio is the 3-D view's resolution relative to the window's device pixels; --flags are
 // extra Chromium flags, ';' between the sets to compare; --web-root serves another web/ (e.g. an
-// older checkout, for a before/after comparison; it may lack ?pixelRatio and renderCost).
+// older checkout, for a before/after comparison; it may lack ?pixelRatio and renderCost); --query
+// adds page query parameters (docs/dashboard.md, Resolution), ';' between the sets to compare.
 // --control adds, per window size, a page that only clears a WebGL canvas of the same size every
 // frame: the floor the browser itself sets. Writes build/test-artifacts/dashboard-fps.json.
 // Not part of the test run (docs/dashboard.md, docs/benchmarks.md); run it on a quiet machine.
@@ -32,13 +34,14 @@ const flagSets = arg('flags', '') === '' ? [[]] : arg('flags').split(';').map((s
 const control = process.argv.includes('--control');
 // another web root (e.g. an older checkout's web/, for a before/after comparison)
 const webRoot = arg('web-root', null);
+const queries = arg('query', '').split(';');
 
-async function measureDashboard(win, dpr, ratio, flags) {
+async function measureDashboard(win, dpr, ratio, flags, extraQuery) {
   const session = await openDashboard({
     server: { extra: ['--max-commands-per-second', '5000', ...(webRoot ? ['--web-root', path.resolve(webRoot)] : [])] },
     browser: { viewport: { width: win[0], height: win[1] }, deviceScaleFactor: dpr, args: flags },
     // rendering every animation frame at a fixed resolution (no dynamic resolution)
-    query: `?continuous=1&pixelRatio=${ratio * dpr}`,
+    query: `?continuous=1&pixelRatio=${ratio * dpr}${extraQuery ? '&' + extraQuery : ''}`,
   });
   try {
     const { page } = session;
@@ -58,7 +61,7 @@ async function measureDashboard(win, dpr, ratio, flags) {
     const js = (p1.workTotal - p0.workTotal) / frames;
     const other = ((p1.busyTotal - p0.busyTotal) - (p1.workTotal - p0.workTotal)) / wall / 60;
     return {
-      kind: 'dashboard', window: win.join('x'), dpr, pixelRatio: ratio * dpr, canvas: `${cost.width}x${cost.height}`, flags,
+      kind: 'dashboard', window: win.join('x'), dpr, pixelRatio: ratio * dpr, canvas: `${cost.width}x${cost.height}`, flags, query: extraQuery,
       pairs: await page.evaluate(() => window.capstack.pairLineCount()),
       fps, jsMsPerFrame: js, jsP95: p1.work.p95, otherJsMsPer60th: other, draws: p1.calls, triangles: p1.triangles, lines: p1.lines,
       cpuMsPerFrame: Object.fromEntries(Object.keys(c1).map((k) => [k, (c1[k] - (c0[k] || 0)) / frames]).filter(([, v]) => v > 0.05)),
@@ -80,7 +83,8 @@ async function measureControl(win, dpr, flags) {
   try {
     const page = browser.context.pages()[0] || (await browser.context.newPage());
     await page.setContent('<body style="margin:0;background:#0f141b"><canvas id="c"></canvas></body>');
-    return await page.evaluate(async ({ seconds, win }) => {
+    const c0 = browser.cpuTimes();
+    const r = await page.evaluate(async ({ seconds, win }) => {
       const c = document.getElementById('c');
       // about the dashboard's 3-D view: the window less the side panel and the top bar
       const w = Math.round(win[0] * 0.76), h = Math.round(win[1] * 0.75);
@@ -98,8 +102,11 @@ async function measureControl(win, dpr, flags) {
         };
         requestAnimationFrame(f);
       });
-      return { canvas: `${c.width}x${c.height}`, fps: n / seconds };
-    }, { seconds: SECONDS, win }).then((r) => ({ kind: 'control (clear only)', window: win.join('x'), dpr, flags, ...r }));
+      return { canvas: `${c.width}x${c.height}`, fps: n / seconds, frames: n };
+    }, { seconds: SECONDS, win });
+    const c1 = browser.cpuTimes();
+    const cpuMsPerFrame = Object.fromEntries(Object.keys(c1).map((k) => [k, (c1[k] - (c0[k] || 0)) / r.frames]).filter(([, v]) => v > 0.05));
+    return { kind: 'control (clear only)', window: win.join('x'), dpr, flags, ...r, cpuMsPerFrame };
   } finally {
     await browser.close();
   }
@@ -115,15 +122,15 @@ for (const flags of flagSets) {
       if (control) {
         const r = await measureControl(win, dpr, flags);
         results.push(r);
-        console.log(`${r.kind.padEnd(22)} window ${r.window} dpr ${dpr} canvas ${r.canvas.padEnd(10)} ${r.fps.toFixed(1).padStart(5)} fps  ${flags.join(' ')}`);
+        console.log(`${r.kind.padEnd(22)} window ${r.window} dpr ${dpr} canvas ${r.canvas.padEnd(10)} ${r.fps.toFixed(1).padStart(5)} fps  CPU per frame ${cpuText(r.cpuMsPerFrame)}  ${flags.join(' ')}`);
       }
-      for (const ratio of ratios) {
-        const r = await measureDashboard(win, dpr, ratio, flags);
+      for (const ratio of ratios) for (const q of queries) {
+        const r = await measureDashboard(win, dpr, ratio, flags, q);
         r.load = load();
         results.push(r);
         console.log(`dashboard              window ${r.window} dpr ${dpr} canvas ${r.canvas.padEnd(10)} ${r.fps.toFixed(1).padStart(5)} fps` +
           `  frame ${r.frameMs.toFixed(1)} ms: JS ${r.jsMsPerFrame.toFixed(2)} (p95 ${r.jsP95.toFixed(1)}) + other JS ${r.otherJsMsPer60th.toFixed(2)} per 1/60 s;` +
-          ` WebGL raster ${r.gpuMsPerWebglFrame.toFixed(1)} ms; CPU per frame ${cpuText(r.cpuMsPerFrame)}; ${r.draws} draws, ${r.triangles} triangles, ${r.lines} lines; load ${r.load}  ${flags.join(' ')}` +
+          ` WebGL raster ${r.gpuMsPerWebglFrame.toFixed(1)} ms; CPU per frame ${cpuText(r.cpuMsPerFrame)}; ${r.draws} draws, ${r.triangles} triangles, ${r.lines} lines; load ${r.load}  ${flags.join(' ')}${q ? ' ?' + q : ''}` +
           (r.errors.length ? `  ERRORS: ${r.errors.join(' | ')}` : ''));
       }
     }

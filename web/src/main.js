@@ -496,9 +496,12 @@ class App {
     // keep up; state frames arriving in bursts leave a few animation frames idle even then.
     if (++this.slowTicks % 4 === 0) {
       const rafs = this.rafs - (this.rafsAtCheck || 0);
-      this.view.adaptResolution(this.fps, workMs, this.idleFrames <= 0.25 * rafs);
+      const fps = this.checkT ? ((frames - this.checkFrames) * 1000) / (now - this.checkT) : this.fps;
+      this.view.adaptResolution(fps, this.idleFrames <= 0.25 * rafs);
       this.idleFrames = 0;
       this.rafsAtCheck = this.rafs;
+      this.checkT = now;
+      this.checkFrames = frames;
     }
     $('perf').textContent = `${this.fps.toFixed(0)} fps · JS ${workMs.toFixed(1)} ms/frame · ${this.view.renderer.info.render.calls} draws` +
       (this.view.pixelRatio < this.view.maxPixelRatio ? ` · resolution ×${this.view.pixelRatio.toFixed(1)}` : '');
@@ -600,12 +603,12 @@ class App {
         for (let k = app.teleopSent - n + 1; k <= app.teleopSent; k++) out.push(r[k % r.length]);
         return out;
       },
-      /** Link triads drawn (0 while hidden) and each one's origin. */
+      /** Link triads drawn (0 while hidden) and each one's origin (from the line batch). */
       linkFrames: () => {
-        const v = app.view, f = v.frames;
-        if (!f || !f.visible) return { count: 0, origins: [] };
-        const a = f.geometry.attributes.position.array, origins = [];
-        for (let i = 0; i < v.frameCount; i++) origins.push([a[i * 18], a[i * 18 + 1], a[i * 18 + 2]]);
+        const v = app.view;
+        if (!v.showFrames || !v.lineBatch) return { count: 0, origins: [] };
+        const a = v.lineBatch.pos.array, o = v.frameOffset * 6, origins = [];
+        for (let i = 0; i < v.frameCount; i++) origins.push([a[o + i * 18], a[o + i * 18 + 1], a[o + i * 18 + 2]]);
         return { count: v.frameCount, origins };
       },
       /** The k-th drawn closest-point line: its pair, distance (of the frame drawn), end points, RGBA colour. */
@@ -616,8 +619,8 @@ class App {
         const i = v.pairSlot[k], sp = v.lastState?.pairs?.find((x) => x.i === i);
         return { pair: i, d: sp ? sp.d : null, a: [...p.slice(k * 6, k * 6 + 3)], b: [...p.slice(k * 6 + 3, k * 6 + 6)], rgba: [...c.slice(k * 8, k * 8 + 4)] };
       },
-      /** RGB tint of capsule i (instance colour of its cylinder). */
-      capsuleColor: (i) => { const c = app.view.capsuleMeshes.cyl.instanceColor.array; return [c[3 * i], c[3 * i + 1], c[3 * i + 2]]; },
+      /** RGB tint of capsule i (its instance colour). */
+      capsuleColor: (i) => app.view.capsuleColor(i),
       /** Series and reference lines of the live plots. */
       plots: () => Object.fromEntries(Object.entries(app.plots).map(([k, p]) => [k, {
         series: [...p.series.values()].map((s) => ({ name: s.name, size: s.size, last: s.last })), refs: p.refs.map((r) => r.label) }])),
@@ -659,13 +662,15 @@ class App {
 }
 
 /** View settings from the page's query: ?pixelRatio=0.5 fixes the render resolution (no dynamic
- *  resolution), ?antialias=1 forces MSAA on, ?continuous=1 renders every animation frame even when
- *  nothing changed (for measuring the frame rate; docs/dashboard.md). */
+ *  resolution), ?antialias=1 forces MSAA on, ?alpha=1 makes the canvas translucent (three's
+ *  default), ?continuous=1 renders every animation frame even when nothing changed (for measuring
+ *  the frame rate; docs/dashboard.md). */
 function viewOptions(q) {
   const pr = Number(q.get('pixelRatio'));
   return {
     pixelRatio: pr > 0 && pr <= 4 ? pr : null,
     antialias: q.has('antialias') ? q.get('antialias') === '1' : null,
+    alpha: q.get('alpha') === '1',
     continuous: q.get('continuous') === '1',
   };
 }

@@ -1,34 +1,55 @@
 // The 3-D view: capsules (instanced, transparent, tinted by their closest distance), closest-point
-// lines of every evaluated pair (a fixed pool of line segments updated in place), external objects,
-// targets with TransformControls gizmos, link frames, a skeleton overlay. World frame is z-up.
+// lines of every evaluated pair, external objects, targets with TransformControls gizmos, link
+// frames, a skeleton overlay. World frame is z-up.
 //
 // Nothing here allocates per frame: every buffer is sized from the model once (setModel) and then
-// updated in place; geometries and materials are shared and disposed when the model changes.
+// refilled in place. Drawing is batched (batches.js): all capsule-like shapes in one instanced draw,
+// boxes in another, all lines in one — draw calls, triangles and shaded pixels are what a software
+// rasteriser (no GPU) pays for.
 
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { TransformControls } from 'three/addons/controls/TransformControls.js';
 import { distanceColor, NEUTRAL } from './colors.js';
+import { solidMaterial, unitCapsuleGeometry, unitBoxGeometry, SolidBatch, LineBatch } from './batches.js';
+import { ResolutionGovernor } from './resolution.js';
 
 const Y = new THREE.Vector3(0, 1, 0);
 const MAX_SKELETON_JOINTS = 64;
 const MAX_SKELETON_BONES = 64;
 const MAX_TARGET_HANDLES = 16;
+const MAX_DASHES = 24; // per dashed target line (longer lines get longer dashes)
+const DASH = 0.02, GAP = 0.015;
+const lin = (hex) => new THREE.Color(hex); // three's colours are linear (from sRGB hex)
+const AXIS_COLOR = lin(0x8fb3d9), OBJECT_COLOR = lin(0xb58cff), STALE_COLOR = lin(0x777777);
+const TARGET_COLOR = lin(0xffd166), CURRENT_COLOR = lin(0x5eb1ff);
+const FRAME_RGB = [[1, 0.3, 0.3], [0.3, 1, 0.4], [0.35, 0.55, 1]];
+const ORIGIN = [0, 0, 0], WORLD_AXES = [[0.25, 0, 0], [0, 0.25, 0], [0, 0, 0.25]];
+const TARGET_RADIUS = 0.018;
+// three's capsule and our unit capsule lie along y; capsule objects along their z
+const Y_TO_Z = new THREE.Quaternion().setFromAxisAngle(new THREE.Vector3(1, 0, 0), Math.PI / 2);
 
 export class SceneView extends EventTarget {
-  /** opts: pixelRatio (fixed; no dynamic resolution), antialias, continuous (render every
-   *  animation frame, not only when something changed) — see viewOptions in main.js. */
+  /** opts: pixelRatio (fixed; no dynamic resolution), antialias, alpha (a translucent canvas, as
+   *  three makes it by default; for comparisons), continuous (render every animation frame, not
+   *  only when something changed) — see viewOptions in main.js. */
   constructor(container, opts = {}) {
     super();
     this.container = container;
     // Software rasterisers (SwiftShader, llvmpipe: no GPU, headless) pay dearly for MSAA.
     this.softwareGl = isSoftwareGl();
-    this.renderer = new THREE.WebGLRenderer({ antialias: opts.antialias ?? !this.softwareGl, powerPreference: 'high-performance' });
+    const antialias = opts.antialias ?? !this.softwareGl;
+    // An opaque canvas (three always asks for alpha): the compositor need not blend it over the page.
+    const canvas = document.createElement('canvas');
+    const context = canvas.getContext('webgl2', { alpha: !!opts.alpha, antialias, depth: true, stencil: false,
+      premultipliedAlpha: true, preserveDrawingBuffer: false, powerPreference: 'high-performance' });
+    this.renderer = new THREE.WebGLRenderer({ canvas, context: context || undefined, antialias });
     this.fixedPixelRatio = opts.pixelRatio || null;
     this.maxPixelRatio = this.fixedPixelRatio || Math.min(window.devicePixelRatio || 1, this.softwareGl ? 1 : 2);
     this.pixelRatio = this.maxPixelRatio;
     // Dynamic resolution goes down to this (a software rasteriser pays per pixel).
     this.minPixelRatio = this.softwareGl ? 0.5 : 0.75;
+    this.governor = new ResolutionGovernor({ max: this.maxPixelRatio, min: this.minPixelRatio });
     this.continuous = !!opts.continuous;
     this.needsRender = true; // something changed since the last render (see invalidate)
     this.renders = 0;
@@ -48,46 +69,36 @@ export class SceneView extends EventTarget {
     this.orbit.update();
     this.orbit.addEventListener('change', () => this.invalidate());
 
-    this.scene.add(new THREE.HemisphereLight(0xdde8ff, 0x202830, 1.6));
-    const sun = new THREE.DirectionalLight(0xffffff, 1.8);
-    sun.position.set(2, -3, 5);
-    this.scene.add(sun);
-
-    // Floor: a grid in the xy plane plus world axes at the origin.
+    // Floor: a grid in the xy plane (the world axes at the origin are in the line batch).
     const grid = new THREE.GridHelper(6, 30, 0x3a4a5c, 0x223040);
     grid.rotation.x = Math.PI / 2;
     grid.material.transparent = true;
     grid.material.opacity = 0.8;
+    // Drawn first, under everything: it need not write depth, and the fog hardly reaches it (it
+    // starts 6 m from the camera); both cost per pixel in a software rasteriser.
+    grid.material.depthWrite = false;
+    grid.material.fog = false;
     this.scene.add(grid);
-    const worldAxes = new THREE.AxesHelper(0.25);
-    worldAxes.material.depthTest = false;
-    worldAxes.renderOrder = 2;
-    this.scene.add(worldAxes);
-    this.staticDisposables = [grid.geometry, grid.material, worldAxes.geometry, worldAxes.material];
+    this.staticDisposables = [grid.geometry, grid.material];
 
-    // Shared geometries and materials. Without a GPU (SwiftShader) a frame's cost is mostly the
-    // rasteriser's: per vertex and per covered pixel. Hence 16-sided capsules (smooth normals hide
-    // the facets at these sizes; 144 triangles per half-sphere instead of 480) and Lambert shading
-    // (translucent shapes need no PBR): together about a third less GPU time per frame
-    // (docs/dashboard.md, Performance).
-    this.cylGeom = new THREE.CylinderGeometry(1, 1, 1, 16, 1, true);
-    this.capGeom = new THREE.SphereGeometry(1, 16, 5, 0, Math.PI * 2, 0, Math.PI / 2);
-    this.capsuleMat = new THREE.MeshLambertMaterial({ color: 0xffffff, transparent: true, opacity: 0.42, depthWrite: false });
-    this.unitSphere = new THREE.SphereGeometry(1, 16, 10);
-    this.unitBox = new THREE.BoxGeometry(1, 1, 1);
-    this.objectMat = new THREE.MeshLambertMaterial({ color: 0xb58cff, transparent: true, opacity: 0.55, depthWrite: false });
-    this.staleMat = new THREE.MeshLambertMaterial({ color: 0x777777, transparent: true, opacity: 0.3, depthWrite: false });
-    this.targetMat = new THREE.MeshBasicMaterial({ color: 0xffd166, depthTest: false, transparent: true, opacity: 0.95 });
-    this.currentMat = new THREE.MeshBasicMaterial({ color: 0x5eb1ff, depthTest: false, transparent: true, opacity: 0.9 });
-    this.targetMarkerGeom = new THREE.SphereGeometry(0.018, 16, 10);
+    // Shared geometries and the solids' material: lit per vertex by a sky/ground hemisphere and a
+    // sun (the lights three's Lambert material used here before, at the same intensities).
+    this.solidMat = solidMaterial({ sky: [0xdde8ff, 1.6], ground: [0x202830, 1.6], sun: [0xffffff, 1.8], sunDir: [2, -3, 5], fog: this.scene.fog });
+    this.capsuleGeom = unitCapsuleGeometry(12, 3);
+    this.boxGeom = unitBoxGeometry();
 
     this.model = null;
-    this.capsuleMeshes = null;
-    this.pairLines = null;
+    this.solids = null;   // capsules, then object spheres/capsules, then target and current balls
+    this.boxes = null;    // box objects
+    this.lineBatch = null; // closest-point lines, world axes, capsule centre lines, link frames, target dashes
+    this.pairLines = null; // the line batch's LineSegments (its first pairCount segments are the pairs)
     this.witness = null;
-    this.axisLines = null;
-    this.frames = null;
-    this.objects = new Map(); // name -> {mesh, shapeKey, ownGeom}
+    this.drawnCapsules = 0;
+    this.solidBase = 0;   // solids filled by the state (targets follow at render)
+    this.lineBase = 0;    // lines filled by the state (target dashes follow at render)
+    this.frameOffset = 0; // first link-frame segment in the line batch
+    this.frameCount = 0;
+    this.objects = new Map(); // name -> {shape, stale}
     this.targets = new Map(); // key -> handle (see ensureTarget)
     this.activeDrag = null;
     this.showFrames = false;
@@ -125,14 +136,11 @@ export class SceneView extends EventTarget {
     this.invalidate();
   }
 
-  /** Dynamic resolution: called once a second with the measured frame rate (renders per second),
-   *  per-frame work, and whether every animation frame had something to render. */
-  adaptResolution(fps, workMs, busy = true) {
+  /** Dynamic resolution (resolution.js): called about once a second with the frame rate (renders
+   *  per second) and whether (nearly) every animation frame had something to render. */
+  adaptResolution(fps, busy = true) {
     if (this.fixedPixelRatio) return;
-    let pr = this.pixelRatio;
-    this.slowChecks = fps < 30 && busy ? (this.slowChecks || 0) + 1 : 0;
-    if (this.slowChecks >= 2 && pr > this.minPixelRatio) { pr = Math.max(this.minPixelRatio, pr - 0.25); this.slowChecks = 0; }
-    else if ((fps > 50 || !busy) && workMs < 6 && pr < this.maxPixelRatio) pr = Math.min(this.maxPixelRatio, pr + 0.25);
+    const pr = this.governor.update(performance.now(), fps, busy);
     if (pr !== this.pixelRatio) {
       this.pixelRatio = pr;
       this.renderer.setPixelRatio(pr);
@@ -171,47 +179,25 @@ export class SceneView extends EventTarget {
     this.disposeModelObjects();
     const n = model.capsules.length;
     this.capsuleMin = new Float32Array(n);
+    this.capsuleBand = new Float32Array(n);
+    const slots = model.object_capacity || 0;
 
-    const cyl = new THREE.InstancedMesh(this.cylGeom, this.capsuleMat, n);
-    const caps = new THREE.InstancedMesh(this.capGeom, this.capsuleMat, 2 * n);
-    cyl.instanceMatrix.setUsage(THREE.DynamicDrawUsage);
-    caps.instanceMatrix.setUsage(THREE.DynamicDrawUsage);
-    for (let i = 0; i < n; i++) {
-      cyl.setColorAt(i, this.tmpC.setRGB(...NEUTRAL));
-      caps.setColorAt(2 * i, this.tmpC);
-      caps.setColorAt(2 * i + 1, this.tmpC);
-    }
-    cyl.frustumCulled = false;
-    caps.frustumCulled = false;
-    cyl.renderOrder = 1;
-    caps.renderOrder = 1;
-    cyl.count = 0;
-    caps.count = 0;
-    this.scene.add(cyl, caps);
-    this.capsuleMeshes = { cyl, caps };
+    this.solids = new SolidBatch(this.capsuleGeom, this.solidMat, n + slots + 2 * MAX_TARGET_HANDLES);
+    this.solids.mesh.renderOrder = 1;
+    this.boxes = new SolidBatch(this.boxGeom, this.solidMat, Math.max(1, slots));
+    this.boxes.mesh.renderOrder = 1;
+    this.scene.add(this.solids.mesh, this.boxes.mesh);
 
-    // Capsule centre segments (thin lines, help read the skeleton of capsules).
-    const axisGeom = new THREE.BufferGeometry();
-    axisGeom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(n * 6), 3).setUsage(THREE.DynamicDrawUsage));
-    const axisLines = new THREE.LineSegments(axisGeom, new THREE.LineBasicMaterial({ color: 0x8fb3d9, transparent: true, opacity: 0.35 }));
-    axisLines.frustumCulled = false;
-    axisGeom.setDrawRange(0, 0);
-    this.scene.add(axisLines);
-    this.axisLines = axisLines;
-
-    // Closest-point lines: one segment per model pair (the pool), drawn for the evaluated ones.
+    // Lines: one segment per model pair (drawn for the evaluated ones), the world axes, a centre
+    // line per capsule, three per link frame, the dashes of the target lines.
     const m = model.pairs.length;
-    const lg = new THREE.BufferGeometry();
-    lg.setAttribute('position', new THREE.BufferAttribute(new Float32Array(m * 6), 3).setUsage(THREE.DynamicDrawUsage));
-    lg.setAttribute('color', new THREE.BufferAttribute(new Float32Array(m * 8), 4).setUsage(THREE.DynamicDrawUsage));
-    lg.setDrawRange(0, 0);
-    const lines = new THREE.LineSegments(lg, new THREE.LineBasicMaterial({ vertexColors: true, transparent: true, depthTest: false }));
-    lines.frustumCulled = false;
-    lines.renderOrder = 3;
-    this.scene.add(lines);
-    this.pairLines = lines;
+    this.lineBatch = new LineBatch(m + 3 + n + 3 * model.links.length + MAX_TARGET_HANDLES * MAX_DASHES);
+    this.lineBatch.lines.renderOrder = 3;
+    this.pairLines = this.lineBatch.lines;
+    this.scene.add(this.pairLines);
     this.pairSlot = new Int32Array(m); // draw slot -> pair index (for hover)
 
+    // Witness points: the two ends of every drawn closest-point line.
     const wg = new THREE.BufferGeometry();
     wg.setAttribute('position', new THREE.BufferAttribute(new Float32Array(m * 6), 3).setUsage(THREE.DynamicDrawUsage));
     wg.setAttribute('color', new THREE.BufferAttribute(new Float32Array(m * 8), 4).setUsage(THREE.DynamicDrawUsage));
@@ -219,52 +205,34 @@ export class SceneView extends EventTarget {
     const pts = new THREE.Points(wg, new THREE.PointsMaterial({ size: 5, sizeAttenuation: false, vertexColors: true, transparent: true, depthTest: false }));
     pts.frustumCulled = false;
     pts.renderOrder = 3;
+    pts.visible = false;
     this.scene.add(pts);
     this.witness = pts;
-
-    // Link frames: one small axes triad per link (state frames' "links" poses), drawn on demand.
-    const frameCount = model.links.length;
-    const fg = new THREE.BufferGeometry();
-    fg.setAttribute('position', new THREE.BufferAttribute(new Float32Array(frameCount * 18), 3).setUsage(THREE.DynamicDrawUsage));
-    const fc = new Float32Array(frameCount * 18);
-    for (let i = 0; i < frameCount; i++) {
-      fc.set([1, 0.3, 0.3, 1, 0.3, 0.3, 0.3, 1, 0.4, 0.3, 1, 0.4, 0.35, 0.55, 1, 0.35, 0.55, 1], i * 18);
-    }
-    fg.setAttribute('color', new THREE.BufferAttribute(fc, 3));
-    fg.setDrawRange(0, 0);
-    const frames = new THREE.LineSegments(fg, new THREE.LineBasicMaterial({ vertexColors: true, depthTest: false, transparent: true }));
-    frames.frustumCulled = false;
-    frames.renderOrder = 4;
-    frames.visible = this.showFrames;
-    this.scene.add(frames);
-    this.frames = frames;
   }
 
   disposeModelObjects() {
-    for (const o of [this.capsuleMeshes?.cyl, this.capsuleMeshes?.caps]) {
-      if (o) { this.scene.remove(o); o.dispose(); }
+    for (const b of [this.solids, this.boxes]) {
+      if (b) { this.scene.remove(b.mesh); b.dispose(); }
     }
-    for (const o of [this.axisLines, this.pairLines, this.witness, this.frames]) {
-      if (o) { this.scene.remove(o); o.geometry.dispose(); o.material.dispose(); }
-    }
-    this.capsuleMeshes = this.axisLines = this.pairLines = this.witness = this.frames = null;
+    if (this.lineBatch) { this.scene.remove(this.lineBatch.lines); this.lineBatch.dispose(); }
+    if (this.witness) { this.scene.remove(this.witness); this.witness.geometry.dispose(); this.witness.material.dispose(); }
+    this.solids = this.boxes = this.lineBatch = this.pairLines = this.witness = null;
   }
 
   // ---------------------------------------------------------------- state (per received frame)
   applyState(s) {
     this.lastState = s;
     this.invalidate();
-    if (!this.model || !this.capsuleMeshes) return;
+    if (!this.model || !this.solids) return;
     const caps = s.capsules || [];
     const n = Math.min(caps.length, this.model.capsules.length);
-    const min = this.capsuleMin;
-    const minBand = this.capsuleBand || (this.capsuleBand = new Float32Array(min.length));
+    const min = this.capsuleMin, minBand = this.capsuleBand;
     min.fill(Infinity);
 
     // Pair lines + per-capsule closest distance (relative to the pair's d_s/d_i).
     const pairs = s.pairs || [];
-    const pos = this.pairLines.geometry.attributes.position.array;
-    const col = this.pairLines.geometry.attributes.color.array;
+    const lines = this.lineBatch;
+    lines.begin();
     const wpos = this.witness.geometry.attributes.position.array;
     const wcol = this.witness.geometry.attributes.color.array;
     const rgb = this.rgb;
@@ -281,15 +249,12 @@ export class SceneView extends EventTarget {
       if (ca >= 0 && rel < min[ca]) { min[ca] = rel; minBand[ca] = band; }
       if (cb >= 0 && rel < min[cb]) { min[cb] = rel; minBand[cb] = band; }
       if (band === 2 && !this.showFarPairs && p.i !== this.hoverPair) continue;
-      const alpha = band === 0 ? 1 : band === 1 ? 0.95 : 0.22;
+      lines.add(p.a, 0, p.b, 0, rgb[0], rgb[1], rgb[2], band === 0 ? 1 : band === 1 ? 0.95 : 0.22);
       const o = k * 6;
-      pos[o] = p.a[0]; pos[o + 1] = p.a[1]; pos[o + 2] = p.a[2];
-      pos[o + 3] = p.b[0]; pos[o + 4] = p.b[1]; pos[o + 5] = p.b[2];
       wpos[o] = p.a[0]; wpos[o + 1] = p.a[1]; wpos[o + 2] = p.a[2];
       wpos[o + 3] = p.b[0]; wpos[o + 4] = p.b[1]; wpos[o + 5] = p.b[2];
       const c = k * 8;
       for (let v = 0; v < 2; v++) {
-        col[c + 4 * v] = rgb[0]; col[c + 4 * v + 1] = rgb[1]; col[c + 4 * v + 2] = rgb[2]; col[c + 4 * v + 3] = alpha;
         wcol[c + 4 * v] = rgb[0]; wcol[c + 4 * v + 1] = rgb[1]; wcol[c + 4 * v + 2] = rgb[2];
         wcol[c + 4 * v + 3] = band === 2 ? 0.0 : 1;
       }
@@ -297,38 +262,25 @@ export class SceneView extends EventTarget {
       k++;
     }
     this.pairCount = k;
-    const lg = this.pairLines.geometry, wg = this.witness.geometry;
-    lg.setDrawRange(0, 2 * k);
+    const wg = this.witness.geometry;
     wg.setDrawRange(0, 2 * k);
-    markRange(lg.attributes.position, k * 6);
-    markRange(lg.attributes.color, k * 8);
+    this.witness.visible = k > 0;
     markRange(wg.attributes.position, k * 6);
     markRange(wg.attributes.color, k * 8);
+    for (let ax = 0; ax < 3; ax++) lines.add(ORIGIN, 0, WORLD_AXES[ax], 0, ax === 0 ? 1 : 0, ax === 1 ? 1 : 0, ax === 2 ? 1 : 0, 1);
 
-    // Capsules.
-    const { cyl, caps: capMesh } = this.capsuleMeshes;
-    const m = this.tmpM, q = this.tmpQ, a = this.tmpV, b = this.tmpV2, sc = this.tmpS, color = this.tmpC;
-    const axis = this.axisLines.geometry.attributes.position.array;
+    // Capsules: centred between a and b, the unit capsule (along y) turned onto b - a.
+    const solids = this.solids;
+    solids.begin();
+    const q = this.tmpQ, a = this.tmpV, b = this.tmpV2, color = this.tmpC;
     for (let i = 0; i < n; i++) {
       const c = caps[i];
-      a.set(c[0], c[1], c[2]);
-      b.set(c[3], c[4], c[5]);
       const r = c[6];
-      b.sub(a);
+      b.set(c[3] - c[0], c[4] - c[1], c[5] - c[2]);
       const len = b.length();
-      if (len > 1e-9) b.multiplyScalar(1 / len); else b.set(0, 0, 1);
+      if (len > 1e-9) b.multiplyScalar(1 / len); else b.set(0, 1, 0);
       q.setFromUnitVectors(Y, b);
-      // cylinder centred between a and b
-      sc.set(r, Math.max(len, 1e-6), r);
-      m.compose(this.tmpV.set(c[0] + c[3], c[1] + c[4], c[2] + c[5]).multiplyScalar(0.5), q, sc);
-      cyl.setMatrixAt(i, m);
-      sc.set(r, r, r);
-      m.compose(this.tmpV.set(c[3], c[4], c[5]), q, sc);
-      capMesh.setMatrixAt(2 * i + 1, m);
-      q.setFromUnitVectors(Y, b.negate());
-      m.compose(this.tmpV.set(c[0], c[1], c[2]), q, sc);
-      capMesh.setMatrixAt(2 * i, m);
-      for (let t = 0; t < 6; t++) axis[i * 6 + t] = c[t];
+      a.set(c[0] + c[3], c[1] + c[4], c[2] + c[5]).multiplyScalar(0.5);
       // tint
       const rel = min[i];
       if (rel === Infinity) color.setRGB(NEUTRAL[0], NEUTRAL[1], NEUTRAL[2]);
@@ -340,122 +292,89 @@ export class SceneView extends EventTarget {
         color.setRGB(NEUTRAL[0] + (rgb[0] - NEUTRAL[0]) * w, NEUTRAL[1] + (rgb[1] - NEUTRAL[1]) * w,
           NEUTRAL[2] + (rgb[2] - NEUTRAL[2]) * w);
       }
-      cyl.setColorAt(i, color);
-      capMesh.setColorAt(2 * i, color);
-      capMesh.setColorAt(2 * i + 1, color);
+      solids.add(a, q, r, r, r, r > 0 ? len / 2 / r : 0, color.r, color.g, color.b, 0.42);
+      lines.add(c, 0, c, 3, AXIS_COLOR.r, AXIS_COLOR.g, AXIS_COLOR.b, 0.35);
     }
-    cyl.count = n;
-    capMesh.count = 2 * n;
-    cyl.instanceMatrix.needsUpdate = true;
-    capMesh.instanceMatrix.needsUpdate = true;
-    cyl.instanceColor.needsUpdate = true;
-    capMesh.instanceColor.needsUpdate = true;
-    this.axisLines.geometry.setDrawRange(0, 2 * n);
-    this.axisLines.geometry.attributes.position.needsUpdate = true;
+    this.drawnCapsules = n;
 
-    if (this.frames.visible) this.updateFrames(s);
+    this.frameOffset = lines.n;
+    this.frameCount = 0;
+    if (this.showFrames) this.addFrames(s);
     this.updateObjects(s.objects || []);
+    this.solidBase = solids.n;
+    this.lineBase = lines.n;
     this.updateTargets(s.targets || {});
     this.updateSkeleton(s.skeleton || null);
   }
 
-  /** One RGB triad (x, y, z axes, 8 cm) per link pose of the state frame. */
-  updateFrames(s) {
-    const arr = this.frames.geometry.attributes.position.array;
+  /** One RGB triad (x, y, z axes, 8 cm) per link pose of the state frame, into the line batch. */
+  addFrames(s) {
     const poses = s.links || [];
-    const count = Math.min(poses.length, arr.length / 18);
-    const L = 0.08, v = this.tmpV, q = this.tmpQ;
+    const count = Math.min(poses.length, this.model.links.length);
+    const L = 0.08, v = this.tmpV, q = this.tmpQ, end = this.tmpEnd || (this.tmpEnd = [0, 0, 0]);
     for (let i = 0; i < count; i++) {
-      const p = poses[i], o = i * 18;
+      const p = poses[i];
       q.set(p[3], p[4], p[5], p[6]);
       for (let ax = 0; ax < 3; ax++) {
         v.set(ax === 0 ? L : 0, ax === 1 ? L : 0, ax === 2 ? L : 0).applyQuaternion(q);
-        const k = o + ax * 6;
-        arr[k] = p[0]; arr[k + 1] = p[1]; arr[k + 2] = p[2];
-        arr[k + 3] = p[0] + v.x; arr[k + 4] = p[1] + v.y; arr[k + 5] = p[2] + v.z;
+        end[0] = p[0] + v.x; end[1] = p[1] + v.y; end[2] = p[2] + v.z;
+        const c = FRAME_RGB[ax];
+        this.lineBatch.add(p, 0, end, 0, c[0], c[1], c[2], 1);
       }
     }
     this.frameCount = count;
-    this.frames.geometry.setDrawRange(0, count * 6);
-    markRange(this.frames.geometry.attributes.position, count * 18);
   }
 
   setShowFrames(on) {
     this.showFrames = on;
     this.invalidate();
-    if (this.frames) this.frames.visible = on;
-    if (on && this.lastState && this.frames) this.updateFrames(this.lastState);
+    if (this.lastState && this.solids) this.applyState(this.lastState);
   }
 
   // ---------------------------------------------------------------- external objects
+  /** Spheres and capsules go into the solid batch, boxes into the box batch (no per-object mesh,
+   *  so nothing to create or dispose when objects come and go). */
   updateObjects(list) {
     const seen = this.seenObjects || (this.seenObjects = new Set());
     seen.clear();
+    const boxes = this.boxes, solids = this.solids, p = this.tmpV, q = this.tmpQ;
+    boxes.begin();
     for (const o of list) {
       seen.add(o.name);
       const sh = o.shape || { type: 'sphere', radius: 0.05 };
       let e = this.objects.get(o.name);
-      if (!e || !sameShape(e.shape, sh)) {
-        if (e) this.removeObject(o.name);
-        let geom = this.unitSphere, own = false;
-        const mesh = new THREE.Mesh(geom, this.objectMat);
-        if (sh.type === 'sphere') mesh.scale.setScalar(sh.radius);
-        else if (sh.type === 'box') mesh.geometry = this.unitBox, mesh.scale.set(sh.size[0], sh.size[1], sh.size[2]);
-        else if (sh.type === 'capsule') {
-          geom = new THREE.CapsuleGeometry(sh.radius, sh.length, 5, 16);
-          geom.rotateX(Math.PI / 2); // three's capsule is along y; ours along z
-          mesh.geometry = geom;
-          own = true;
-        }
-        mesh.renderOrder = 1;
-        this.scene.add(mesh);
-        e = { mesh, shape: { type: sh.type, radius: sh.radius, length: sh.length, size: sh.size && [...sh.size] }, ownGeom: own };
-        this.objects.set(o.name, e);
+      if (!e) this.objects.set(o.name, e = { shape: sh, stale: false });
+      e.shape = sh;
+      e.stale = !!o.stale;
+      const col = o.stale ? STALE_COLOR : OBJECT_COLOR, alpha = o.stale ? 0.3 : 0.55;
+      p.set(o.position[0], o.position[1], o.position[2]);
+      if (o.orientation) q.set(o.orientation[0], o.orientation[1], o.orientation[2], o.orientation[3]); else q.identity();
+      if (sh.type === 'box') {
+        boxes.add(p, q, sh.size[0], sh.size[1], sh.size[2], 0, col.r, col.g, col.b, alpha);
+      } else if (sh.type === 'capsule') {
+        q.multiply(Y_TO_Z);
+        solids.add(p, q, sh.radius, sh.radius, sh.radius, sh.radius > 0 ? sh.length / 2 / sh.radius : 0, col.r, col.g, col.b, alpha);
+      } else {
+        solids.add(p, q.identity(), sh.radius, sh.radius, sh.radius, 0, col.r, col.g, col.b, alpha);
       }
-      e.mesh.position.set(o.position[0], o.position[1], o.position[2]);
-      if (o.orientation) e.mesh.quaternion.set(o.orientation[0], o.orientation[1], o.orientation[2], o.orientation[3]);
-      e.mesh.material = o.stale ? this.staleMat : this.objectMat;
     }
+    boxes.end();
     if (this.objects.size !== seen.size) {
-      for (const name of [...this.objects.keys()]) if (!seen.has(name)) this.removeObject(name);
+      for (const name of [...this.objects.keys()]) if (!seen.has(name)) this.objects.delete(name);
     }
-  }
-
-  removeObject(name) {
-    const e = this.objects.get(name);
-    if (!e) return;
-    this.scene.remove(e.mesh);
-    this.invalidate();
-    if (e.ownGeom) e.mesh.geometry.dispose();
-    this.objects.delete(name);
   }
 
   // ---------------------------------------------------------------- targets + gizmos
-  /** Target handles keyed "task" or "task/point". Each has a marker, a TransformControls gizmo and
-   *  a line from the frame's current position to the target. */
+  /** Target handles keyed "task" or "task/point". Each has an anchor (an Object3D the
+   *  TransformControls gizmo moves), drawn as a ball in the solid batch, the frame's current
+   *  position (a smaller ball) and a dashed line between the two (in the line batch). */
   ensureTarget(key, task, point, kind) {
     let h = this.targets.get(key);
     if (h) return h;
     if (this.targets.size >= MAX_TARGET_HANDLES) return null;
     const anchor = new THREE.Object3D();
     anchor.name = key;
-    const marker = new THREE.Mesh(this.targetMarkerGeom, this.targetMat);
-    marker.renderOrder = 5;
-    anchor.add(marker);
     this.scene.add(anchor);
-    const current = new THREE.Mesh(this.targetMarkerGeom, this.currentMat);
-    current.scale.setScalar(0.6);
-    current.renderOrder = 5;
-    current.visible = false;
-    this.scene.add(current);
-    const lg = new THREE.BufferGeometry();
-    lg.setAttribute('position', new THREE.BufferAttribute(new Float32Array(6), 3).setUsage(THREE.DynamicDrawUsage));
-    lg.setAttribute('lineDistance', new THREE.BufferAttribute(new Float32Array(2), 1).setUsage(THREE.DynamicDrawUsage));
-    const link = new THREE.Line(lg, new THREE.LineDashedMaterial({ color: 0xffd166, dashSize: 0.02, gapSize: 0.015, depthTest: false, transparent: true, opacity: 0.8 }));
-    link.frustumCulled = false;
-    link.visible = false;
-    link.renderOrder = 5;
-    this.scene.add(link);
     const gizmo = new TransformControls(this.camera, this.canvas);
     gizmo.setSize(0.55);
     gizmo.setSpace('world');
@@ -467,7 +386,7 @@ export class SceneView extends EventTarget {
     label.className = 'target-label';
     label.textContent = key;
     this.container.appendChild(label);
-    h = { key, task, point, kind, anchor, marker, current, link, gizmo, helper, label, dragging: false, releasedAt: 0, enabled: true, labelX: NaN, labelY: NaN };
+    h = { key, task, point, kind, anchor, current: [0, 0, 0], hasCurrent: false, gizmo, helper, label, dragging: false, releasedAt: 0, enabled: true, labelX: NaN, labelY: NaN };
     gizmo.addEventListener('dragging-changed', (e) => {
       h.dragging = e.value;
       this.orbit.enabled = !e.value;
@@ -509,16 +428,14 @@ export class SceneView extends EventTarget {
     }
   }
 
-  /** A task (or one of its points) went away: its gizmo, marker and line go too. */
+  /** A task (or one of its points) went away: its gizmo and label go too. */
   removeTarget(key) {
     const h = this.targets.get(key);
     if (!h) return;
     if (h.dragging) { this.orbit.enabled = true; this.activeDrag = null; }
     h.gizmo.detach();
     h.gizmo.dispose();
-    this.scene.remove(h.helper, h.anchor, h.current, h.link);
-    h.link.geometry.dispose();
-    h.link.material.dispose();
+    this.scene.remove(h.helper, h.anchor);
     h.label.remove();
     this.targets.delete(key);
     this.invalidate();
@@ -532,18 +449,41 @@ export class SceneView extends EventTarget {
       if (quat) h.anchor.quaternion.set(quat[0], quat[1], quat[2], quat[3]);
     }
     if (current) {
-      h.current.visible = true;
-      h.current.position.set(current[0], current[1], current[2]);
-      const arr = h.link.geometry.attributes.position.array;
-      arr[0] = current[0]; arr[1] = current[1]; arr[2] = current[2];
-      arr[3] = h.anchor.position.x; arr[4] = h.anchor.position.y; arr[5] = h.anchor.position.z;
-      h.link.geometry.attributes.position.needsUpdate = true;
-      // (Line.computeLineDistances would set a new attribute, i.e. a new GPU buffer, every frame.)
-      const dist = h.link.geometry.attributes.lineDistance;
-      dist.array[1] = Math.hypot(arr[3] - arr[0], arr[4] - arr[1], arr[5] - arr[2]);
-      dist.needsUpdate = true;
-      h.link.visible = true;
+      h.hasCurrent = true;
+      h.current[0] = current[0]; h.current[1] = current[1]; h.current[2] = current[2];
     }
+  }
+
+  /** The targets' balls and dashed lines at their anchors' positions (which a drag moves between
+   *  state frames): appended to what the state filled in the solid and line batches. */
+  addTargets() {
+    const solids = this.solids, lines = this.lineBatch;
+    if (!solids) return;
+    solids.n = this.solidBase;
+    lines.n = this.lineBase;
+    const q = this.tmpQ.identity(), v = this.tmpV, a = this.tmpA || (this.tmpA = [0, 0, 0]), b = this.tmpB || (this.tmpB = [0, 0, 0]);
+    for (const h of this.targets.values()) {
+      const t = h.anchor.position;
+      solids.add(t, q, TARGET_RADIUS, TARGET_RADIUS, TARGET_RADIUS, 0, TARGET_COLOR.r, TARGET_COLOR.g, TARGET_COLOR.b, 0.95);
+      if (!h.hasCurrent) continue;
+      const c = h.current;
+      const r = 0.6 * TARGET_RADIUS;
+      solids.add(v.set(c[0], c[1], c[2]), q, r, r, r, 0, CURRENT_COLOR.r, CURRENT_COLOR.g, CURRENT_COLOR.b, 0.9);
+      // dashes from the current position to the target
+      const len = Math.hypot(t.x - c[0], t.y - c[1], t.z - c[2]);
+      if (len < 1e-6) continue;
+      const period = Math.max(DASH + GAP, len / MAX_DASHES), dash = period * DASH / (DASH + GAP);
+      for (let s0 = 0; s0 < len; s0 += period) {
+        const s1 = Math.min(len, s0 + dash);
+        for (let k = 0; k < 3; k++) {
+          const from = c[k], d = (k === 0 ? t.x : k === 1 ? t.y : t.z) - from;
+          a[k] = from + d * s0 / len; b[k] = from + d * s1 / len;
+        }
+        lines.add(a, 0, b, 0, TARGET_COLOR.r, TARGET_COLOR.g, TARGET_COLOR.b, 0.8);
+      }
+    }
+    solids.end();
+    lines.end();
   }
 
   setGizmoEnabled(on) {
@@ -585,6 +525,8 @@ export class SceneView extends EventTarget {
     this.skeletonPoints = new THREE.Points(pg, new THREE.PointsMaterial({ color: 0x7fdbca, size: 7, sizeAttenuation: false, depthTest: false }));
     this.skeletonPoints.frustumCulled = false;
     this.skeletonPoints.renderOrder = 6;
+    // hidden while empty (an empty draw call still costs its state changes)
+    this.skeletonLines.visible = this.skeletonPoints.visible = false;
     this.scene.add(this.skeletonLines, this.skeletonPoints);
     this.skeletonActive = false;
   }
@@ -596,6 +538,7 @@ export class SceneView extends EventTarget {
       if (this.skeletonActive) {
         this.skeletonLines.geometry.setDrawRange(0, 0);
         this.skeletonPoints.geometry.setDrawRange(0, 0);
+        this.skeletonLines.visible = this.skeletonPoints.visible = false;
         this.skeletonActive = false;
       }
       return;
@@ -611,6 +554,7 @@ export class SceneView extends EventTarget {
       n++;
     }
     this.skeletonPoints.geometry.setDrawRange(0, n);
+    this.skeletonPoints.visible = n > 0;
     markRange(this.skeletonPoints.geometry.attributes.position, n * 3);
     const la = this.skeletonLines.geometry.attributes.position.array;
     let b = 0;
@@ -623,6 +567,7 @@ export class SceneView extends EventTarget {
       b++;
     }
     this.skeletonLines.geometry.setDrawRange(0, 2 * b);
+    this.skeletonLines.visible = b > 0;
     markRange(this.skeletonLines.geometry.attributes.position, b * 6);
   }
 
@@ -676,6 +621,7 @@ export class SceneView extends EventTarget {
   render() {
     this.needsRender = false;
     this.renders++;
+    this.addTargets();
     this.renderer.render(this.scene, this.camera);
     // Target names next to their handles (DOM labels, moved with a transform). The view's size
     // is the one resize() saw (reading clientWidth here could force a layout every frame), and a
@@ -711,7 +657,12 @@ export class SceneView extends EventTarget {
   }
 
   capsuleCount() {
-    return this.capsuleMeshes ? this.capsuleMeshes.cyl.count : 0;
+    return this.solids ? this.drawnCapsules : 0;
+  }
+
+  /** Linear RGB tint of capsule i as drawn (its instance colour). */
+  capsuleColor(i) {
+    return this.solids.colorAt(i).slice(0, 3);
   }
 }
 

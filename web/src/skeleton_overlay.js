@@ -23,6 +23,7 @@ export class SkeletonOverlay {
     this.lines = new THREE.LineSegments(g, new THREE.LineBasicMaterial({ vertexColors: true, depthTest: false, transparent: true }));
     this.lines.frustumCulled = false;
     this.lines.renderOrder = 7;
+    this.lines.visible = false; // while empty (an empty draw call still costs its state changes)
     view.scene.add(this.lines);
     this.segments = 0;
     this.frames = 0;
@@ -34,7 +35,7 @@ export class SkeletonOverlay {
     const sk = s.skeleton;
     const g = this.lines.geometry;
     if (!sk) {
-      if (this.segments) { g.setDrawRange(0, 0); this.segments = 0; }
+      if (this.segments) { g.setDrawRange(0, 0); this.segments = 0; this.lines.visible = false; }
       if (this.text) { this.statusEl.textContent = ''; this.text = ''; }
       this.frames = 0;
       return;
@@ -55,6 +56,7 @@ export class SkeletonOverlay {
     const head = sk.joints && sk.joints.nose;
     if (sk.gaze && head) seg(head, sk.gaze, FREE);
     g.setDrawRange(0, 2 * n);
+    this.lines.visible = n > 0;
     g.attributes.position.needsUpdate = true;
     g.attributes.color.needsUpdate = true;
     this.segments = n;
