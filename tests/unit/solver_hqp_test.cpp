@@ -573,9 +573,11 @@ TEST(SolverHqp, MaxIterationsReturnsAFeasibleImprovingIterate) {
     EXPECT_TRUE(sol.x.allFinite());
     EXPECT_LE(sol.iterations, budget);
     ASSERT_LT(sol.levels_solved, 4);
-    // Levels that completed keep their optimal violation; the box (level 0) always holds.
+    // Levels that completed keep their optimal violation; the box (level 0) always holds. A
+    // satisfiable level is met to the feasibility tolerance (1e-9 per row, relative to the row
+    // norm, ≈ 5 here), so its residual is zero to a few 1e-9 in both solves (rounding decides).
     for (int k = 0; k < sol.levels_solved; ++k)
-      EXPECT_NEAR(sol.levels[static_cast<std::size_t>(k)].residual_norm, ref.levels[static_cast<std::size_t>(k)].residual_norm, 1e-9);
+      EXPECT_NEAR(sol.levels[static_cast<std::size_t>(k)].residual_norm, ref.levels[static_cast<std::size_t>(k)].residual_norm, 5e-9);
     if (sol.levels_solved >= 1) {
       EXPECT_LE(sol.x.lpNorm<Eigen::Infinity>(), 1.0 + 1e-9);
     }

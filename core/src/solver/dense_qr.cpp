@@ -30,7 +30,19 @@ CAPSTACK_INLINE V4 load(const double* p) {
 }
 CAPSTACK_INLINE void store(double* p, V4 v) { std::memcpy(p, &v, sizeof v); }
 
+// Lanes kept by the last, overlapping chunk of a length that is not a multiple of four: the
+// chunk [n−4, n) is loaded whole and the lanes already done are masked to zero.
+alignas(32) constexpr double kTailMask[4][4] = {
+    {0.0, 0.0, 0.0, 0.0}, {0.0, 0.0, 0.0, 1.0}, {0.0, 0.0, 1.0, 1.0}, {0.0, 1.0, 1.0, 1.0}};
+
+CAPSTACK_INLINE double hsum(V4 s) { return (s[0] + s[2]) + (s[1] + s[3]); }
+
 CAPSTACK_INLINE double dotK(const double* a, const double* b, Index n) {
+  if (n < 4) {
+    double s = 0.0;
+    for (Index i = 0; i < n; ++i) s += a[i] * b[i];
+    return s;
+  }
   V4 s0 = {0.0, 0.0, 0.0, 0.0};
   V4 s1 = s0;
   Index i = 0;
@@ -42,18 +54,20 @@ CAPSTACK_INLINE double dotK(const double* a, const double* b, Index n) {
     s0 += load(a + i) * load(b + i);
     i += 4;
   }
-  s0 += s1;
-  double s = (s0[0] + s0[2]) + (s0[1] + s0[3]);
-  for (; i < n; ++i) s += a[i] * b[i];
-  return s;
+  if (i < n) s1 += load(a + n - 4) * load(b + n - 4) * load(kTailMask[n - i]);
+  return hsum(s0 + s1);
 }
 
 // y += s·x
 CAPSTACK_INLINE void axpyK(double* y, double s, const double* x, Index n) {
+  if (n < 4) {
+    for (Index i = 0; i < n; ++i) y[i] += s * x[i];
+    return;
+  }
   const V4 sv = {s, s, s, s};
   Index i = 0;
   for (; i + 4 <= n; i += 4) store(y + i, load(y + i) + sv * load(x + i));
-  for (; i < n; ++i) y[i] += s * x[i];
+  if (i < n) store(y + n - 4, load(y + n - 4) + sv * load(x + n - 4) * load(kTailMask[n - i]));
 }
 
 // Reflector j of a QR (vector v = [1; QR(j+1.., j)], factor t) applied to y (rows j.. of a
@@ -62,6 +76,81 @@ CAPSTACK_INLINE void reflectK(const double* v, double t, double* y, Index len) {
   const double s = t * (y[0] + dotK(v + 1, y + 1, len - 1));
   y[0] -= s;
   axpyK(y + 1, -s, v + 1, len - 1);
+}
+
+// The same reflector applied to four columns at once (v loaded once per chunk, four
+// independent sums).
+CAPSTACK_INLINE void reflect4K(const double* v, double t, double* y0, double* y1, double* y2, double* y3,
+                               Index len) {
+  const double* v1 = v + 1;
+  const Index n = len - 1;
+  double d0, d1, d2, d3;
+  if (n < 4) {
+    d0 = d1 = d2 = d3 = 0.0;
+    for (Index i = 1; i <= n; ++i) {
+      d0 += v[i] * y0[i];
+      d1 += v[i] * y1[i];
+      d2 += v[i] * y2[i];
+      d3 += v[i] * y3[i];
+    }
+  } else {
+    V4 s0 = {0.0, 0.0, 0.0, 0.0};
+    V4 s1 = s0, s2 = s0, s3 = s0;
+    Index i = 0;
+    for (; i + 4 <= n; i += 4) {
+      const V4 vv = load(v1 + i);
+      s0 += vv * load(y0 + 1 + i);
+      s1 += vv * load(y1 + 1 + i);
+      s2 += vv * load(y2 + 1 + i);
+      s3 += vv * load(y3 + 1 + i);
+    }
+    if (i < n) {
+      const V4 vt = load(v1 + n - 4) * load(kTailMask[n - i]);
+      s0 += vt * load(y0 + 1 + n - 4);
+      s1 += vt * load(y1 + 1 + n - 4);
+      s2 += vt * load(y2 + 1 + n - 4);
+      s3 += vt * load(y3 + 1 + n - 4);
+    }
+    // The four horizontal sums at once.
+    const V4 u0 = __builtin_shufflevector(s0, s1, 0, 1, 4, 5) + __builtin_shufflevector(s0, s1, 2, 3, 6, 7);
+    const V4 u1 = __builtin_shufflevector(s2, s3, 0, 1, 4, 5) + __builtin_shufflevector(s2, s3, 2, 3, 6, 7);
+    const V4 d = __builtin_shufflevector(u0, u1, 0, 2, 4, 6) + __builtin_shufflevector(u0, u1, 1, 3, 5, 7);
+    d0 = d[0];
+    d1 = d[1];
+    d2 = d[2];
+    d3 = d[3];
+  }
+  const double a0 = t * (y0[0] + d0), a1 = t * (y1[0] + d1), a2 = t * (y2[0] + d2), a3 = t * (y3[0] + d3);
+  y0[0] -= a0;
+  y1[0] -= a1;
+  y2[0] -= a2;
+  y3[0] -= a3;
+  if (n < 4) {
+    for (Index i = 1; i <= n; ++i) {
+      y0[i] -= a0 * v[i];
+      y1[i] -= a1 * v[i];
+      y2[i] -= a2 * v[i];
+      y3[i] -= a3 * v[i];
+    }
+    return;
+  }
+  const V4 b0 = {a0, a0, a0, a0}, b1 = {a1, a1, a1, a1}, b2 = {a2, a2, a2, a2}, b3 = {a3, a3, a3, a3};
+  Index i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const V4 vv = load(v1 + i);
+    store(y0 + 1 + i, load(y0 + 1 + i) - b0 * vv);
+    store(y1 + 1 + i, load(y1 + 1 + i) - b1 * vv);
+    store(y2 + 1 + i, load(y2 + 1 + i) - b2 * vv);
+    store(y3 + 1 + i, load(y3 + 1 + i) - b3 * vv);
+  }
+  if (i < n) {
+    const Index o = 1 + n - 4;
+    const V4 vt = load(v1 + n - 4) * load(kTailMask[n - i]);
+    store(y0 + o, load(y0 + o) - b0 * vt);
+    store(y1 + o, load(y1 + o) - b1 * vt);
+    store(y2 + o, load(y2 + o) - b2 * vt);
+    store(y3 + o, load(y3 + o) - b3 * vt);
+  }
 }
 
 CAPSTACK_INLINE Index qrK(double* A, Index lda, Index m, Index k, Index carried, double* tau, Index* perm,
@@ -104,12 +193,22 @@ CAPSTACK_INLINE Index qrK(double* A, Index lda, Index m, Index k, Index carried,
     const double t = (beta - alpha) / beta;
     tau[j] = t;
     const double d = alpha - beta;
-    for (Index i = 1; i < len; ++i) x[i] /= d;
+    {
+      const V4 dv = {d, d, d, d};
+      Index i = 1;
+      for (; i + 4 <= len; i += 4) store(x + i, load(x + i) / dv);
+      for (; i < len; ++i) x[i] /= d;
+    }
     x[0] = beta;
-    for (Index c = j + 1; c < kt; ++c) {
-      double* y = A + c * lda + j;
-      reflectK(x, t, y, len);
-      if (pivot && c < k) {
+    Index c0 = j + 1;
+    for (; c0 + 4 <= kt; c0 += 4) {
+      double* y = A + c0 * lda + j;
+      reflect4K(x, t, y, y + lda, y + 2 * lda, y + 3 * lda, len);
+    }
+    for (Index c = c0; c < kt; ++c) reflectK(x, t, A + c * lda + j, len);
+    if (pivot) {
+      for (Index c = j + 1; c < k; ++c) {
+        const double* y = A + c * lda + j;
         norms[c] -= y[0] * y[0];
         if (norms[c] <= 1e-4 * exact[c]) exact[c] = norms[c] = dotK(y + 1, y + 1, len - 1);
       }
@@ -129,6 +228,17 @@ CAPSTACK_INLINE void applyQtK(const double* QR, Index ld, Index m, const double*
 
 CAPSTACK_INLINE void applyQK(const double* QR, Index ld, Index m, const double* tau, Index count, double* B,
                              Index ldb, Index cols) {
+  if (cols >= 4) {
+    // Reflector by reflector over blocks of four columns.
+    Index c0 = 0;
+    for (; c0 + 4 <= cols; c0 += 4) {
+      double* b = B + c0 * ldb;
+      for (Index j = count - 1; j >= 0; --j)
+        reflect4K(QR + j * ld + j, tau[j], b + j, b + ldb + j, b + 2 * ldb + j, b + 3 * ldb + j, m - j);
+    }
+    B += c0 * ldb;
+    cols -= c0;
+  }
   for (Index c = 0; c < cols; ++c) {
     double* b = B + c * ldb;
     for (Index j = count - 1; j >= 0; --j) reflectK(QR + j * ld + j, tau[j], b + j, m - j);
@@ -145,12 +255,49 @@ CAPSTACK_INLINE void multiplyK(const double* M, Index ld, Index rows, Index cols
   for (Index j = 0; j < cols; ++j) axpyK(out, q[j], M + j * ld, rows);
 }
 
+// Four rows at a time: y is loaded once per chunk and the four sums are independent.
+CAPSTACK_INLINE void dotRowsK(const double* const* rows, Index count, const double* y, Index n, double* out) {
+  Index r = 0;
+  for (; r + 4 <= count; r += 4) {
+    const double* a0 = rows[r];
+    const double* a1 = rows[r + 1];
+    const double* a2 = rows[r + 2];
+    const double* a3 = rows[r + 3];
+    V4 s0 = {0.0, 0.0, 0.0, 0.0};
+    V4 s1 = s0, s2 = s0, s3 = s0;
+    Index i = 0;
+    for (; i + 4 <= n; i += 4) {
+      const V4 yv = load(y + i);
+      s0 += load(a0 + i) * yv;
+      s1 += load(a1 + i) * yv;
+      s2 += load(a2 + i) * yv;
+      s3 += load(a3 + i) * yv;
+    }
+    double t0 = (s0[0] + s0[2]) + (s0[1] + s0[3]);
+    double t1 = (s1[0] + s1[2]) + (s1[1] + s1[3]);
+    double t2 = (s2[0] + s2[2]) + (s2[1] + s2[3]);
+    double t3 = (s3[0] + s3[2]) + (s3[1] + s3[3]);
+    for (; i < n; ++i) {
+      t0 += a0[i] * y[i];
+      t1 += a1[i] * y[i];
+      t2 += a2[i] * y[i];
+      t3 += a3[i] * y[i];
+    }
+    out[r] = t0;
+    out[r + 1] = t1;
+    out[r + 2] = t2;
+    out[r + 3] = t3;
+  }
+  for (; r < count; ++r) out[r] = dotK(rows[r], y, n);
+}
+
 struct Kernels {
   Index (*qr)(double*, Index, Index, Index, Index, double*, Index*, double*, double, bool);
   void (*applyQt)(const double*, Index, Index, const double*, Index, double*, Index, Index);
   void (*applyQ)(const double*, Index, Index, const double*, Index, double*, Index, Index);
   void (*multiplyTransposed)(const double*, Index, Index, Index, const double*, double*);
   void (*multiply)(const double*, Index, Index, Index, const double*, double*);
+  void (*dotRows)(const double* const*, Index, const double*, Index, double*);
 };
 
 #define CAPSTACK_KERNEL_SET(NS, ATTR)                                                                        \
@@ -174,7 +321,10 @@ struct Kernels {
   ATTR void multiply(const double* M, Index ld, Index rows, Index cols, const double* q, double* out) {      \
     multiplyK(M, ld, rows, cols, q, out);                                                                    \
   }                                                                                                          \
-  constexpr Kernels kSet{qr, applyQt, applyQ, multiplyTransposed, multiply};                                 \
+  ATTR void dotRows(const double* const* rows, Index count, const double* y, Index n, double* out) {         \
+    dotRowsK(rows, count, y, n, out);                                                                        \
+  }                                                                                                          \
+  constexpr Kernels kSet{qr, applyQt, applyQ, multiplyTransposed, multiply, dotRows};                        \
   }
 
 CAPSTACK_KERNEL_SET(baseline, )
@@ -261,6 +411,10 @@ void multiplyTransposed(const Eigen::Ref<const Eigen::MatrixXd>& M, const double
 
 void multiply(const Eigen::Ref<const Eigen::MatrixXd>& M, const double* q, double* out) {
   K().multiply(M.data(), M.outerStride(), M.rows(), M.cols(), q, out);
+}
+
+void dotRows(const double* const* rows, Index count, const double* y, Index n, double* out) {
+  if (count > 0) K().dotRows(rows, count, y, n, out);
 }
 
 void solveUpper(const Eigen::Ref<const Eigen::MatrixXd>& QR, Index n, Eigen::Ref<Eigen::VectorXd> b) {

@@ -105,6 +105,7 @@ struct HqpSolver::Impl {
   std::vector<Index> hard;         // global ids of hard rows
   std::vector<Index> soft;         // global ids of the current level's rows
   std::vector<Index> frozen_new;   // rows frozen by the level just solved
+  std::vector<Index> frozen_pos;   // their positions in the soft list
   std::vector<Index> w;            // working set (hard rows), ordered like the QR of G
 
   // Warm start: per level (plus the tie-break level), the soft sides and working set.
@@ -123,10 +124,15 @@ struct HqpSolver::Impl {
 
   // Iterates and EQP workspace.
   VectorXd x, xhat, p, qp, q, g, tmp, rhs_b, v, zx;
-  MatrixXd G, Y, B, Mhat;
+  MatrixXd G, Y, B, Mhat, Ft;
+  bool mhat_ready = false;  // Mhat holds the reduced rows of the current soft list (same Z)
   VectorXd tauG, normsG;
   Eigen::Matrix<Index, Eigen::Dynamic, 1> permG;
   std::vector<Index> w_tmp;
+  // Batched row products (rowDots): the dense rows' pointers, their ids and the results.
+  std::vector<const double*> dot_ptr;
+  std::vector<Index> dot_gid, result_ids;
+  std::vector<double> dot_val;
   dense::LsqWorkspace lsq;
   Index rho = 0;  // rank of the current G
   double row_scale = 1.0;  // max(1, largest row norm): the scale of rank decisions
@@ -163,10 +169,17 @@ struct HqpSolver::Impl {
     soft.reserve(static_cast<std::size_t>(max_level_rows));
     frozen_new.clear();
     frozen_new.reserve(static_cast<std::size_t>(max_level_rows));
+    frozen_pos.clear();
+    frozen_pos.reserve(static_cast<std::size_t>(max_level_rows));
     w.clear();
     w.reserve(T);
     w_tmp.clear();
     w_tmp.reserve(T);
+    dot_ptr.assign(T, nullptr);
+    dot_gid.assign(T, 0);
+    dot_val.assign(T, 0.0);
+    result_ids.clear();
+    result_ids.reserve(T);
     warm_side.assign(L + 1, {});
     warm_w.assign(L + 1, {});
     warm_w_side.assign(L + 1, {});
@@ -196,6 +209,7 @@ struct HqpSolver::Impl {
     Y.resize(n, n);
     B.resize(max_level_rows + n, n);
     Mhat.resize(n, std::max<Index>(max_level_rows, 1));
+    Ft.resize(std::max<Index>(max_level_rows, 1), n);
     tauG.resize(std::max<Index>(total, n));
     normsG.resize(2 * std::max<Index>(total, n));
     permG.resize(std::max<Index>(total, n));
@@ -218,6 +232,25 @@ struct HqpSolver::Impl {
     const Index u = unit[static_cast<std::size_t>(gid)];
     if (u >= 0) return y[u];
     return rowVec(gid).dot(y);
+  }
+  // out[gid] = c_gid·y for every row in ids: unit rows directly, the others in one batched
+  // kernel call.
+  void rowDots(const std::vector<Index>& ids, const VectorXd& y, std::vector<double>& out) {
+    Index m = 0;
+    for (Index gid : ids) {
+      const auto ug = static_cast<std::size_t>(gid);
+      const Index u = unit[ug];
+      if (u >= 0) {
+        out[ug] = y[u];
+        continue;
+      }
+      dot_ptr[static_cast<std::size_t>(m)] = coef[ug];
+      dot_gid[static_cast<std::size_t>(m)] = gid;
+      ++m;
+    }
+    dense::dotRows(dot_ptr.data(), m, y.data(), n, dot_val.data());
+    for (Index i = 0; i < m; ++i)
+      out[static_cast<std::size_t>(dot_gid[static_cast<std::size_t>(i)])] = dot_val[static_cast<std::size_t>(i)];
   }
   // Row in the reduced coordinates of Z: out(0..r) = Zᵀ c.
   template <typename Out>
@@ -260,7 +293,7 @@ struct HqpSolver::Impl {
         coef[gid] = a.data();
         unit[gid] = lv.unitIndex(i);
         double l = lv.lower(i), u = lv.upper(i);
-        const double a2 = a.squaredNorm();  // NaN or +inf for non-finite coefficients
+        const double a2 = unit[gid] >= 0 ? 1.0 : a.squaredNorm();  // NaN or +inf for non-finite coefficients
         bool bad = !(a2 < kHuge * kHuge) || std::isnan(l) || std::isnan(u);
         if (!bad) {
           if (l <= -kHuge) l = -kInf;
@@ -405,9 +438,11 @@ struct HqpSolver::Impl {
   // tolerance; the bounds of hard rows are widened over the rounding, as after a level).
   // Otherwise nothing changes and false is returned.
   bool acceptJump() {
+    rowDots(hard, p, cp);
+    rowDots(soft, p, cp);
     for (Index gid : hard) {
       const auto ug = static_cast<std::size_t>(gid);
-      const double c = cx[ug] + dot(gid, p);
+      const double c = cx[ug] + cp[ug];
       cp[ug] = c;
       if (in_w[ug]) continue;
       if ((c > hi[ug] && c - hi[ug] > feasTol(gid, hi[ug])) || (c < lo[ug] && lo[ug] - c > feasTol(gid, lo[ug])))
@@ -415,7 +450,7 @@ struct HqpSolver::Impl {
     }
     for (Index gid : soft) {
       const auto ug = static_cast<std::size_t>(gid);
-      const double c = cx[ug] + dot(gid, p);
+      const double c = cx[ug] + cp[ug];
       cp[ug] = c;
       if (side[ug] != kInside) continue;
       if ((c > hi[ug] && c - hi[ug] > feasTol(gid, hi[ug])) || (c < lo[ug] && lo[ug] - c > feasTol(gid, lo[ug])))
@@ -460,6 +495,7 @@ struct HqpSolver::Impl {
       }
       side[ug] = sd;
     }
+    mhat_ready = true;
     // Working set: warm rows that are still hard, independent (checked by the QR), ≤ r of them.
     w.clear();
     if (warm) {
@@ -521,10 +557,11 @@ struct HqpSolver::Impl {
         double alpha = 1.0;
         Index block = -1;
         std::int8_t block_side = kInside;
+        rowDots(hard, p, cp);
+        rowDots(soft, p, cp);
         auto test = [&](Index gid) {
           const auto ug = static_cast<std::size_t>(gid);
-          const double d = dot(gid, p);
-          cp[ug] = d;
+          const double d = cp[ug];
           if (zero_step) return;
           // Bland's rule in degenerate runs: among zero-length blocks take the lowest row id.
           auto take = [&](double a, std::int8_t sd) {
@@ -543,20 +580,10 @@ struct HqpSolver::Impl {
             take(std::max(0.0, (lo[ug] - slack - cx[ug]) / d), kLower);
           }
         };
-        for (Index gid : hard) {
-          if (in_w[static_cast<std::size_t>(gid)]) {
-            cp[static_cast<std::size_t>(gid)] = dot(gid, p);
-          } else {
-            test(gid);
-          }
-        }
-        for (Index gid : soft) {
-          if (side[static_cast<std::size_t>(gid)] == kInside) {
-            test(gid);
-          } else {
-            cp[static_cast<std::size_t>(gid)] = dot(gid, p);
-          }
-        }
+        for (Index gid : hard)
+          if (!in_w[static_cast<std::size_t>(gid)]) test(gid);
+        for (Index gid : soft)
+          if (side[static_cast<std::size_t>(gid)] == kInside) test(gid);
         // Move.
         for (Index gid : hard) cx[static_cast<std::size_t>(gid)] += alpha * cp[static_cast<std::size_t>(gid)];
         for (Index gid : soft) cx[static_cast<std::size_t>(gid)] += alpha * cp[static_cast<std::size_t>(gid)];
@@ -670,14 +697,17 @@ struct HqpSolver::Impl {
   // keep satisfied inequality rows as hard constraints for the levels below.
   void freezeLevel() {
     frozen_new.clear();
+    frozen_pos.clear();
     double fscale = 1.0;
-    for (Index gid : soft) {
+    for (std::size_t j = 0; j < soft.size(); ++j) {
+      const Index gid = soft[j];
       const auto ug = static_cast<std::size_t>(gid);
       const double c = cx[ug];
       const double viol = violation(c, lo[ug], hi[ug]);
       if (lo[ug] == hi[ug] || std::abs(viol) > feasTol(gid, viol > 0 ? hi[ug] : lo[ug])) {
         state[ug] = RowState::Frozen;
         frozen_new.push_back(gid);
+        frozen_pos.push_back(static_cast<Index>(j));
         fscale = std::max(fscale, rnorm[ug]);
       } else {
         state[ug] = RowState::Hard;
@@ -686,12 +716,36 @@ struct HqpSolver::Impl {
         hard.push_back(gid);
       }
     }
-    if (frozen_new.empty() || r == 0) return;
+    if (frozen_new.empty() || r == 0) {
+      mhat_ready = false;
+      return;
+    }
     const auto f = static_cast<Index>(frozen_new.size());
-    // G is free here; use it for the reduced frozen rows (r × f).
-    for (Index j = 0; j < f; ++j) reduce(frozen_new[static_cast<std::size_t>(j)], G.col(j).head(r));
+    // G is free here; use it for the reduced frozen rows (r × f), taken from Mhat when the
+    // level's solve left them there.
+    for (Index j = 0; j < f; ++j) {
+      if (mhat_ready) {
+        G.col(j).head(r) = Mhat.col(frozen_pos[static_cast<std::size_t>(j)]).head(r);
+      } else {
+        reduce(frozen_new[static_cast<std::size_t>(j)], G.col(j).head(r));
+      }
+    }
+    mhat_ready = false;
+    const double ftol = opt.rank_tolerance * std::max(fscale, row_scale);
+    if (f >= r) {
+      // At least as many frozen rows as free directions: first the cheaper rank test on the
+      // transpose (r reflectors over f-long columns instead of r over f columns); full rank
+      // freezes every direction and no nullspace basis is needed.
+      auto Fb = Ft.topLeftCorner(f, r);
+      Fb = G.topLeftCorner(r, f).transpose();
+      if (dense::qr(Fb, tauG.data(), permG.data(), normsG.data(), ftol, true) == r) {
+        r = 0;
+        z_identity = false;
+        return;
+      }
+    }
     auto Gb = G.topLeftCorner(r, f);
-    const Index rk = dense::qr(Gb, tauG.data(), permG.data(), normsG.data(), opt.rank_tolerance * std::max(fscale, row_scale), true);
+    const Index rk = dense::qr(Gb, tauG.data(), permG.data(), normsG.data(), ftol, true);
     if (rk == 0) return;
     const Index s = r - rk;
     if (s == 0) {
@@ -715,6 +769,11 @@ struct HqpSolver::Impl {
   }
 
   void fillResults(const HqpProblem& prob, HqpSolution& sol) {
+    result_ids.clear();
+    for (std::size_t k = 0; k < prob.levels.size(); ++k)
+      for (Index i = 0; i < prob.levels[k].rows(); ++i)
+        if (state[static_cast<std::size_t>(offset[k] + i)] != RowState::Dropped) result_ids.push_back(offset[k] + i);
+    rowDots(result_ids, sol.x, cp);
     for (std::size_t k = 0; k < prob.levels.size(); ++k) {
       const Level& lv = prob.levels[k];
       auto& res = sol.levels[k];
@@ -724,7 +783,7 @@ struct HqpSolver::Impl {
         const auto gid = static_cast<std::size_t>(offset[k] + i);
         if (state[gid] == RowState::Dropped) continue;
         const double l = lv.lower(i), u = lv.upper(i);
-        const double c = lv.row(i).dot(sol.x);
+        const double c = cp[gid];
         const double vv = violation(c, l, u);
         ss += vv * vv;
         const double tl = opt.feasibility_tolerance * std::max(1.0, rnorm[gid]) * std::max(1.0, std::abs(c));
@@ -769,14 +828,15 @@ struct HqpSolver::Impl {
     sol.levels_solved = 0;
     auto gather = [&](std::size_t k) {
       soft.clear();
+      mhat_ready = false;
       for (Index i = 0; i < prob.levels[k].rows(); ++i) {
         const Index gid = offset[k] + i;
         const auto ug = static_cast<std::size_t>(gid);
         if (state[ug] != RowState::Pending) continue;
         state[ug] = RowState::Soft;
         soft.push_back(gid);
-        cx[ug] = dot(gid, x);
       }
+      rowDots(soft, x, cx);
     };
     auto damping = [&](std::size_t k) {
       const double mu = prob.levels[k].damping;
@@ -786,7 +846,7 @@ struct HqpSolver::Impl {
     std::size_t k = 0;
     while (k < L && ok) {
       gather(k);
-      for (Index gid : hard) cx[static_cast<std::size_t>(gid)] = dot(gid, x);
+      rowDots(hard, x, cx);
       if (soft.empty()) {
         warm_feasible[k] = 1;
         sol.levels_solved = static_cast<int>(k) + 1;
@@ -844,6 +904,7 @@ struct HqpSolver::Impl {
         for (std::size_t i = 0; i < deferred.size(); ++i)
           state[static_cast<std::size_t>(deferred[i])] = i < level_k_rows ? RowState::Soft : RowState::Pending;
         soft.assign(deferred.begin(), deferred.begin() + static_cast<std::ptrdiff_t>(level_k_rows));
+        mhat_ready = false;
         defer = false;
       }
       ok = solveLevel(k, mu, iters, false) == Outcome::Done;
@@ -857,7 +918,8 @@ struct HqpSolver::Impl {
     if (ok && r > 0) {
       // Tie-break: minimum ||x|| over what the levels left free.
       soft.clear();
-      for (Index gid : hard) cx[static_cast<std::size_t>(gid)] = dot(gid, x);
+      mhat_ready = false;
+      rowDots(hard, x, cx);
       ok = solveLevel(L, 1.0, iters, false) == Outcome::Done;
     }
     sol.iterations = iters;

@@ -50,6 +50,9 @@ void solveUpperTransposed(const Eigen::Ref<const Eigen::MatrixXd>& QR, Index n, 
 void multiplyTransposed(const Eigen::Ref<const Eigen::MatrixXd>& M, const double* c, double* out);
 void multiply(const Eigen::Ref<const Eigen::MatrixXd>& M, const double* q, double* out);
 
+// out[i] = rows[i]·y for count rows of length n (each row contiguous).
+void dotRows(const double* const* rows, Index count, const double* y, Index n, double* out);
+
 // Workspace for minNormLeastSquares, sized for up to max_rows × max_cols.
 struct LsqWorkspace {
   void resize(Index max_rows, Index max_cols);
