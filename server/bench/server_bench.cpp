@@ -31,6 +31,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <memory>
@@ -117,6 +118,60 @@ double selfCpuSeconds() {
   return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
+// Machine-wide: every CPU's steal time (the hypervisor ran something else) and the time all
+// CPUs spent idle, in seconds, from /proc/stat's "cpu" line.
+struct CpuTimes {
+  double steal = 0, idle = 0;
+};
+CpuTimes cpuTimes() {
+  std::ifstream in("/proc/stat");
+  std::string cpu;
+  double v[10] = {};
+  in >> cpu;
+  for (double& x : v) in >> x;
+  const double hz = static_cast<double>(sysconf(_SC_CLK_TCK));
+  return {v[7] / hz, (v[3] + v[4]) / hz};
+}
+
+// The server's threads by name (capstack-loop, capstack-pub, capstack-io; the main thread keeps
+// the process's name): CPU time, time spent runnable but waiting for a CPU (schedstat), and
+// involuntary context switches, summed per name.
+struct ThreadStats {
+  double cpu = 0, wait = 0, preempted = 0;
+};
+std::map<std::string, ThreadStats> threadStats(int pid) {
+  std::map<std::string, ThreadStats> out;
+  std::error_code ec;
+  for (const auto& task : std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task", ec)) {
+    std::ifstream comm(task.path() / "comm"), sched(task.path() / "schedstat"), status(task.path() / "status");
+    std::string name, line;
+    std::getline(comm, name);
+    double run_ns = 0, wait_ns = 0;
+    sched >> run_ns >> wait_ns;
+    double preempted = 0;
+    while (std::getline(status, line))
+      if (line.rfind("nonvoluntary_ctxt_switches:", 0) == 0) preempted = std::stod(line.substr(27));
+    auto& s = out[name];
+    s.cpu += run_ns * 1e-9;
+    s.wait += wait_ns * 1e-9;
+    s.preempted += preempted;
+  }
+  return out;
+}
+
+std::string threadReport(const std::map<std::string, ThreadStats>& a, const std::map<std::string, ThreadStats>& b, double wall) {
+  std::string out;
+  for (const auto& [name, s1] : b) {
+    const auto it = a.find(name);
+    const ThreadStats s0 = it == a.end() ? ThreadStats{} : it->second;
+    char part[160];
+    std::snprintf(part, sizeof part, "%s%s CPU %.1f %% waited %.0f us/s preempted %.0f/s", out.empty() ? "" : "; ", name.c_str(),
+                  100 * (s1.cpu - s0.cpu) / wall, 1e6 * (s1.wait - s0.wait) / wall, (s1.preempted - s0.preempted) / wall);
+    out += part;
+  }
+  return out;
+}
+
 double loadAverage() {
   std::ifstream in("/proc/loadavg");
   double l = 0;
@@ -156,6 +211,7 @@ struct Client {
   int fd = -1;
   std::vector<char> buf;  // unread bytes
   std::size_t len = 0;
+  double stamp = 0;  // of the state message whose fragments are arriving (0: none)
 
   explicit Client(int port) : buf(1 << 20) {
     fd = connectTo(port, 0);
@@ -241,8 +297,8 @@ class Reader {
     }
   }
   // Consume the complete frames in c's buffer. Server frames: FIN|opcode, length (7/16/64 bit),
-  // no mask. A state frame starts {"type":"state","stamp":…; messages are not fragmented by the
-  // server, and a fragment's start is treated like a message's (only whole frames are timed).
+  // no mask. A state message starts {"type":"state","stamp":…; if it comes in fragments, it is
+  // timed when its last fragment is complete.
   void frames(Client& c, double now, double kernel) {
     std::size_t at = 0;
     for (;;) {
@@ -263,13 +319,18 @@ class Reader {
       if (have < header + size) break;
       const std::string_view text(c.buf.data() + at + header, std::min<std::size_t>(size, 64));
       constexpr std::string_view kState = R"({"type":"state","stamp":)";
-      if ((p[0] & 0x0f) == 1 && text.substr(0, kState.size()) == kState) {
-        const double stamp = std::strtod(std::string(text.substr(kState.size())).c_str(), nullptr);
+      const int opcode = p[0] & 0x0f;
+      const bool fin = (p[0] & 0x80) != 0;
+      if (opcode == 1) c.stamp = text.substr(0, kState.size()) == kState
+                                     ? std::strtod(std::string(text.substr(kState.size())).c_str(), nullptr)
+                                     : 0;
+      if (fin && (opcode == 0 || opcode == 1) && c.stamp > 0) {  // the message's last fragment
         std::lock_guard lock(mutex_);
         if (recording_) {
-          samples_.receipt.push_back(now - stamp);
-          if (kernel > 0) samples_.kernel.push_back(kernel - stamp);
+          samples_.receipt.push_back(now - c.stamp);
+          if (kernel > 0) samples_.kernel.push_back(kernel - c.stamp);
         }
+        c.stamp = 0;
       }
       at += header + size;
     }
@@ -292,8 +353,33 @@ class Reader {
 struct Result {
   std::string name;
   double p50 = 0, p99 = 0, k50 = 0, k99 = 0, jitter_p50 = 0, jitter_p99 = 0, cpu = 0, bench_cpu = 0, frames = 0, dropped = 0;
-  double load0 = 0, load1 = 0;
+  double load0 = 0, load1 = 0, steal = 0, idle = 0;
 };
+
+// p50/p99 of a histogram between two scrapes, as "p50/p99" in µs.
+std::string stage(const std::string& m0, const std::string& m1, const std::string& name) {
+  const auto a = histogram(m0, name), b = histogram(m1, name);
+  char out[64];
+  std::snprintf(out, sizeof out, "%.0f/%.0f", quantileDelta(a, b, 0.5) * 1e6, quantileDelta(a, b, 0.99) * 1e6);
+  return out;
+}
+
+// The jitter histogram's tail between two scrapes: how many ticks woke later than each bound.
+std::string jitterTail(const std::string& m0, const std::string& m1) {
+  const auto a = histogram(m0, "capstack_loop_jitter_seconds"), b = histogram(m1, "capstack_loop_jitter_seconds");
+  if (a.empty() || b.empty()) return "";
+  const double total = b.rbegin()->second - a.rbegin()->second;
+  std::string out;
+  for (const double le : {20e-6, 50e-6, 100e-6, 200e-6, 500e-6, 1e-3, 2e-3, 5e-3}) {
+    if (!b.count(le) || !a.count(le)) continue;
+    char part[48];
+    std::snprintf(part, sizeof part, " >%.0fus %.0f", le * 1e6, total - (b.at(le) - a.at(le)));
+    out += part;
+  }
+  char head[48];
+  std::snprintf(head, sizeof head, "%.0f ticks:", total);
+  return head + out;
+}
 
 double percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0;
@@ -341,11 +427,17 @@ int main(int argc, char** argv) {
     r.name = name;
     r.load0 = loadAverage();
     const std::string m0 = get(port, "/metrics");
+    const CpuTimes machine0 = cpuTimes();
     const double cpu0 = cpuSeconds(pid), self0 = selfCpuSeconds();
+    const auto threads0 = threadStats(pid);
     const auto t0 = std::chrono::steady_clock::now();
     std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
     const double cpu1 = cpuSeconds(pid), self1 = selfCpuSeconds();
+    const auto threads1 = threadStats(pid);
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const CpuTimes machine1 = cpuTimes();
+    r.steal = 100.0 * (machine1.steal - machine0.steal) / wall;
+    r.idle = 100.0 * (machine1.idle - machine0.idle) / wall;
     const std::string m1 = get(port, "/metrics");
     reader.record(false);
     r.load1 = loadAverage();
@@ -362,9 +454,15 @@ int main(int argc, char** argv) {
     r.frames = static_cast<double>(s.receipt.size());
     r.dropped = counter(m1, "capstack_state_frames_dropped_total") - counter(m0, "capstack_state_frames_dropped_total");
     std::printf("%-24s latency p50 %6.3f ms p99 %6.3f ms (kernel p50 %6.3f p99 %6.3f) | jitter p50 %5.1f us p99 %6.1f us"
-                " | CPU server %5.1f %% bench %5.1f %% | %6.0f frames, %4.0f dropped | load %.2f-%.2f\n",
+                " | CPU server %5.1f %% bench %5.1f %% | %6.0f frames, %4.0f dropped | load %.2f-%.2f | steal %.1f %% idle %.0f %%\n",
                 r.name.c_str(), r.p50 * 1e3, r.p99 * 1e3, r.k50 * 1e3, r.k99 * 1e3, r.jitter_p50 * 1e6, r.jitter_p99 * 1e6,
-                r.cpu, r.bench_cpu, r.frames, r.dropped, r.load0, r.load1);
+                r.cpu, r.bench_cpu, r.frames, r.dropped, r.load0, r.load1, r.steal, r.idle);
+    // Where a frame's time goes, p50/p99 in µs from its tick's stamp (the server's histograms).
+    std::printf("%-24s   server p50/p99 us: publisher awake %s, encode %s, connection takes it %s, written %s | jitter %s\n", "",
+                stage(m0, m1, "capstack_stream_wake_seconds").c_str(), stage(m0, m1, "capstack_publish_seconds").c_str(),
+                stage(m0, m1, "capstack_stream_dispatch_seconds").c_str(), stage(m0, m1, "capstack_stream_written_seconds").c_str(),
+                jitterTail(m0, m1).c_str());
+    std::printf("%-24s   threads: %s\n", "", threadReport(threads0, threads1, wall).c_str());
     std::fflush(stdout);
   };
   phase("idle (no clients)", 0, false);

@@ -16,17 +16,48 @@
 #include <boost/asio/signal_set.hpp>
 #include <boost/asio/steady_timer.hpp>
 
+#include <pthread.h>
+#include <sched.h>
+
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <exception>
 #include <functional>
 #include <memory>
+#include <stdexcept>
+#include <string>
 #include <thread>
 #include <vector>
 
 using namespace capstack;
 using namespace capstack::server;
 namespace net = boost::asio;
+
+namespace {
+
+// --control-cpu: resolves the CPU the control loop is pinned to (-1: none) and moves the calling
+// thread, and so every thread it starts later, off it. Called before any other thread exists.
+int placeThreads(int requested) {
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  if (requested == ServerOptions::kNoCpu || sched_getaffinity(0, sizeof allowed, &allowed) != 0) return -1;
+  int cpu = requested;
+  if (cpu == ServerOptions::kAutoCpu) {
+    if (CPU_COUNT(&allowed) < 2) return -1;
+    for (int c = 0; c < CPU_SETSIZE; ++c)
+      if (CPU_ISSET(c, &allowed)) cpu = c;
+  }
+  if (cpu >= CPU_SETSIZE || !CPU_ISSET(cpu, &allowed))
+    throw std::invalid_argument("--control-cpu: CPU " + std::to_string(cpu) + " is not available to this process");
+  if (CPU_COUNT(&allowed) < 2) return cpu;  // the only CPU: everything shares it
+  cpu_set_t rest = allowed;
+  CPU_CLR(cpu, &rest);
+  if (sched_setaffinity(0, sizeof rest, &rest) != 0) return -1;
+  return cpu;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);
@@ -43,6 +74,12 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
+    const int control_cpu = placeThreads(options.control_cpu);
+    if (options.io_threads == 0) {
+      cpu_set_t mine;
+      CPU_ZERO(&mine);
+      options.io_threads = sched_getaffinity(0, sizeof mine, &mine) == 0 ? std::clamp(CPU_COUNT(&mine), 1, 4) : 2;
+    }
     const scenario::Scenario scenario = scenario::loadScenario(options.scenario);
     auto controller = scenario::buildController(scenario);
     const auto& cm = controller->collisions();
@@ -64,6 +101,7 @@ int main(int argc, char** argv) {
     lo.spin_seconds = std::min(options.spin, 0.5 / options.rate);
     lo.realtime_priority = options.realtime_priority;
     lo.slice_seconds = options.slice;
+    lo.cpu = control_cpu;
     lo.token_required = !options.token.empty();
     lo.token = options.token;
     std::unique_ptr<Recorder> recorder;
@@ -76,6 +114,10 @@ int main(int argc, char** argv) {
     std::printf("  robot interface: %s; control %.0f Hz, stream %.0f Hz, lease %.3f s, operator token %s\n",
                 robot->name().c_str(), options.rate, options.stream_rate, options.lease_timeout,
                 options.token.empty() ? "not required" : "required");
+    if (control_cpu >= 0)
+      std::printf("  control loop%s on CPU %d, the server's other threads off it; %d io thread%s\n",
+                  options.publisher_on_control_cpu ? " and publisher" : "", control_cpu, options.io_threads,
+                  options.io_threads == 1 ? "" : "s");
     ControlLoop loop(scenario, std::move(controller), std::move(robot), lo, metrics);
 
     // Marker perception: cameras and the object map from the scenario (docs/markers.md).
@@ -110,7 +152,7 @@ int main(int argc, char** argv) {
     loop.start();
     if (markers) markers->start();
     if (capture) capture->start();
-    hub.startPublisher();
+    hub.startPublisher(options.publisher_on_control_cpu ? control_cpu : -1);
     listener->run();
     std::printf("  web root: %s\n", options.web_root.c_str());
     const std::string host = endpoint.address().is_v6() ? "[" + endpoint.address().to_string() + "]" : endpoint.address().to_string();
@@ -140,8 +182,12 @@ int main(int argc, char** argv) {
     });
 
     std::vector<std::thread> threads;
-    for (int i = 1; i < options.io_threads; ++i) threads.emplace_back([&] { ioc.run(); });
-    ioc.run();
+    for (int i = 1; i < options.io_threads; ++i)
+      threads.emplace_back([&] {
+        pthread_setname_np(pthread_self(), "capstack-io");
+        ioc.run();
+      });
+    ioc.run();  // the main thread keeps the process's name
     for (auto& t : threads) t.join();
     hub.stopPublisher();
     if (capture) capture->stop();

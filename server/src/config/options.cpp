@@ -61,7 +61,10 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
   } else if (key == "record") {
     if (value.empty()) throw std::invalid_argument(what + ": expected a file name");
     o.record = value;
-  } else if (key == "io-threads") o.io_threads = static_cast<int>(positive(what, parseNumber(what, value), 64));
+  } else if (key == "io-threads") {
+    if (value == "auto") o.io_threads = 0;
+    else o.io_threads = static_cast<int>(positive(what, parseNumber(what, value), 64));
+  }
   else if (key == "spin-us") {
     const double v = parseNumber(what, value);
     if (!(v >= 0 && v <= 1000)) throw std::invalid_argument(what + ": must be in [0, 1000] microseconds");
@@ -74,6 +77,20 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
     const double v = parseNumber(what, value);
     if (!(v == 0 || (v >= 100 && v <= 100000))) throw std::invalid_argument(what + ": must be 0 or in [100, 100000] microseconds");
     o.slice = v * 1e-6;
+  }
+  else if (key == "control-cpu") {
+    if (value == "auto") o.control_cpu = ServerOptions::kAutoCpu;
+    else if (value == "none") o.control_cpu = ServerOptions::kNoCpu;
+    else {
+      const double v = parseNumber(what, value);
+      if (!(v >= 0 && v < 1024) || v != std::floor(v)) throw std::invalid_argument(what + ": must be auto, none or a CPU number");
+      o.control_cpu = static_cast<int>(v);
+    }
+  }
+  else if (key == "publisher-cpu") {
+    if (value == "control") o.publisher_on_control_cpu = true;
+    else if (value == "others") o.publisher_on_control_cpu = false;
+    else throw std::invalid_argument(what + ": must be control or others");
   }
   else if (key == "max-image-bytes") {
     const double v = positive(what, parseNumber(what, value), 256.0 * 1024 * 1024);
@@ -125,7 +142,8 @@ std::string usage(const char* argv0) {
          " [--config FILE] [--scenario FILE] [--bind ADDR] [--port N] [--rate HZ] [--stream-rate HZ]\n"
          "       [--token TOKEN] [--allow-origin ORIGIN]... [--web-root DIR] [--max-message-bytes N]\n"
          "       [--lease-timeout S] [--max-commands-per-second N] [--max-queued-messages N] [--io-threads N]\n"
-         "       [--spin-us N] [--slice-us N] [--realtime-priority P] [--record FILE]\n"
+         "       [--spin-us N] [--slice-us N] [--realtime-priority P] [--control-cpu auto|none|N]\n"
+         "       [--publisher-cpu control|others] [--record FILE]\n"
          "       [--max-image-bytes N] [--camera DEVICE|FILE] [--camera-name NAME]\n"
          "Flags also accept --flag=value. See docs/server.md.\n";
 }

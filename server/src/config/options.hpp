@@ -21,10 +21,15 @@ struct ServerOptions {
   double lease_timeout = 0.2;             // [s]
   double max_commands_per_second = 500.0; // per client; bursts of twice that
   std::size_t max_queued_messages = 256;  // per client: acks, errors and events waiting to be sent
-  int io_threads = 2;
+  int io_threads = 0;  // 0: one per CPU left to them by --control-cpu, at most 4
   double spin = 100e-6;       // control loop: spin this long before each deadline [s] (0: sleep only)
   int realtime_priority = 0;  // control loop: SCHED_FIFO priority (1..99), 0: normal policy
   double slice = 100e-6;      // control loop under the normal policy: scheduler time slice [s] (0: the kernel's)
+  // The control loop's CPU; the server's other threads stay off it. kAutoCpu: the last CPU the
+  // process may use when it may use two or more, else none; kNoCpu: no pinning.
+  static constexpr int kAutoCpu = -2, kNoCpu = -1;
+  int control_cpu = kAutoCpu;
+  bool publisher_on_control_cpu = true;  // the publisher thread shares the control loop's CPU
   // Marker perception (docs/markers.md).
   std::size_t max_image_bytes = 8 * 1024 * 1024;  // a posted camera image
   std::string camera_source;  // --camera: a V4L2 device (number or /dev/videoN) or a video file

@@ -91,6 +91,10 @@ void FoxgloveSession::run(http::request<http::string_body> request) {
     res.set(http::field::sec_websocket_protocol, proto);
   }));
   ws_.read_message_max(16 * hub_.options().max_message_bytes);
+  // One WebSocket frame per message, written in one go. Beast's default splits messages above
+  // 4 KiB into frames written one after the other, each a separate send() and trip through the
+  // io_context: a 5 KB state frame cost two syscalls and two wake-ups of its reader.
+  ws_.auto_fragment(false);
   beast::error_code ignored;
   beast::get_lowest_layer(ws_).socket().set_option(net::socket_base::send_buffer_size(64 * 1024), ignored);
   ws_.async_accept(request, beast::bind_front_handler(&FoxgloveSession::onAccept, shared_from_this()));

@@ -99,6 +99,14 @@ void ControlLoop::start() {
 }
 
 void ControlLoop::configureThread() {
+  pthread_setname_np(pthread_self(), "capstack-loop");
+  if (options_.cpu >= 0) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(options_.cpu, &set);
+    if (const int err = pthread_setaffinity_np(pthread_self(), sizeof set, &set); err != 0)
+      std::fprintf(stderr, "warning: the control loop could not be pinned to CPU %d (%s)\n", options_.cpu, std::strerror(err));
+  }
   // The default timer slack (50 µs) lets the kernel wake the loop up to 50 µs late on purpose.
   prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
   if (options_.realtime_priority > 0) {

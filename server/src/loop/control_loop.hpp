@@ -53,6 +53,8 @@ struct LoopOptions {
   // shorter than the other threads' lets the waking loop preempt them instead of waiting for
   // theirs to end. 0: the kernel's default.
   double slice_seconds = 0.0;
+  // Pin the loop's thread to this CPU (-1: no pinning). The caller keeps its other threads off it.
+  int cpu = -1;
   bool token_required = false;
   std::string token;
   Recorder* recorder = nullptr;  // --record: accepted input-stream commands go here

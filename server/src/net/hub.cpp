@@ -4,9 +4,17 @@
 #include "net/session.hpp"
 #include "protocol/state_json.hpp"
 
+#include <pthread.h>
+#include <sched.h>
+
 #include <chrono>
 
 namespace capstack::server {
+namespace {
+
+double unixNow() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
+
+}  // namespace
 
 Hub::Hub(ControlLoop& loop, Metrics& metrics, const ServerOptions& options)
     : loop_(loop), metrics_(metrics), options_(options), foxglove_(std::make_unique<foxglove::Encoder>(loop)) {}
@@ -42,9 +50,18 @@ SharedText Hub::latestState() const {
   return latest_state_;
 }
 
-void Hub::startPublisher() {
+void Hub::startPublisher(int cpu) {
   stop_ = false;
-  publisher_ = std::thread([this] { publish(); });
+  publisher_ = std::thread([this, cpu] {
+    pthread_setname_np(pthread_self(), "capstack-pub");
+    if (cpu >= 0) {
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      CPU_SET(cpu, &set);
+      pthread_setaffinity_np(pthread_self(), sizeof set, &set);  // failing: it runs where the io threads do
+    }
+    publish();
+  });
 }
 
 void Hub::stopPublisher() {
@@ -101,6 +118,7 @@ void Hub::publish() {
     frames_seen = due;
     if (!loop_.snapshots().update()) continue;
     const Snapshot& snap = loop_.snapshots().front();
+    metrics_.stream_wake_seconds.observe(unixNow() - snap.stamp);
     const auto t0 = std::chrono::steady_clock::now();
     auto frame = std::make_shared<const std::string>(protocol::stateFrame(snap, ++seq, loop_.pairNames()));
     metrics_.publish_seconds.observe(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());

@@ -34,7 +34,9 @@ class Hub {
   void remove(std::uint64_t id);
   std::size_t sessionCount() const;
 
-  void startPublisher();
+  // cpu >= 0: the publisher thread runs there (the control loop's CPU: the loop wakes it there
+  // cheaply right before it sleeps itself; a wake-up on another, idle CPU costs far more in a VM).
+  void startPublisher(int cpu = -1);
   void stopPublisher();
   // Send a shutdown event and close every session (close code 1001).
   void closeAll();

@@ -16,6 +16,12 @@ namespace capstack::server {
 namespace net = boost::asio;
 using nlohmann::json;
 
+namespace {
+
+double unixNow() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
+
+}  // namespace
+
 WebSocketSession::WebSocketSession(tcp::socket&& socket, Hub& hub) : ws_(std::move(socket)), hub_(hub) {
   tokens_ = 2.0 * hub_.options().max_commands_per_second;
   refilled_ = std::chrono::steady_clock::now();
@@ -36,6 +42,10 @@ void WebSocketSession::run(http::request<http::string_body> request) {
   // Above this Beast fails the connection (1009); between the soft and the hard limit the client
   // gets an error and stays connected.
   ws_.read_message_max(16 * hub_.options().max_message_bytes);
+  // One WebSocket frame per message, written in one go. Beast's default splits messages above
+  // 4 KiB into frames written one after the other, each a separate send() and trip through the
+  // io_context: a 5 KB state frame cost two syscalls and two wake-ups of its reader.
+  ws_.auto_fragment(false);
   // A small kernel send buffer keeps a slow client's backlog in our latest-value slot (where
   // stale frames are dropped) instead of megabytes of old frames in the socket.
   beast::error_code ignored;
@@ -222,14 +232,16 @@ void WebSocketSession::offer(PublishedFrame& frame) {
     if (t + 0.5 / hub_.options().rate < next_state_time_) return;
     next_state_time_ = std::max(next_state_time_ + 1.0 / rate, t + 1.0 / rate - 1.0 / stream);
   }
-  offerState(frame.native);
+  offerState(frame.native, frame.snapshot.stamp);
 }
 
-void WebSocketSession::offerState(SharedText frame) {
-  net::post(ws_.get_executor(), [self = shared_from_this(), frame = std::move(frame)]() mutable {
+void WebSocketSession::offerState(SharedText frame, double stamp) {
+  net::post(ws_.get_executor(), [self = shared_from_this(), frame = std::move(frame), stamp]() mutable {
     if (!self->open_ || self->closing_) return;
+    self->hub_.metrics().stream_dispatch_seconds.observe(unixNow() - stamp);
     if (self->state_) self->hub_.metrics().frames_dropped.fetch_add(1, std::memory_order_relaxed);
     self->state_ = std::move(frame);
+    self->state_stamp_ = stamp;
     self->doWrite();
   });
 }
@@ -276,6 +288,7 @@ void WebSocketSession::doWrite() {
     writing_ = std::move(state_);
     state_.reset();
     writing_state_ = true;
+    writing_stamp_ = state_stamp_;
   } else {
     if (close_requested_) startClose();
     return;
@@ -290,7 +303,12 @@ void WebSocketSession::onWrite(beast::error_code ec, std::size_t /*bytes*/) {
     closing_ = true;
     return;
   }
-  (writing_state_ ? hub_.metrics().frames_sent : hub_.metrics().messages_sent).fetch_add(1, std::memory_order_relaxed);
+  if (writing_state_) {
+    hub_.metrics().frames_sent.fetch_add(1, std::memory_order_relaxed);
+    hub_.metrics().stream_written_seconds.observe(unixNow() - writing_stamp_);
+  } else {
+    hub_.metrics().messages_sent.fetch_add(1, std::memory_order_relaxed);
+  }
   doWrite();
 }
 

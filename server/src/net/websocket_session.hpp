@@ -34,7 +34,7 @@ class WebSocketSession : public Session, public std::enable_shared_from_this<Web
   void run(http::request<http::string_body> request);
 
   // Thread-safe: they post to the session's strand.
-  void offerState(SharedText frame);
+  void offerState(SharedText frame, double stamp);
   void deliver(SharedText message) override;
   void shutdown() override;
 
@@ -62,6 +62,7 @@ class WebSocketSession : public Session, public std::enable_shared_from_this<Web
   std::uint64_t id_ = 0;
   std::deque<SharedText> queue_;
   SharedText state_, writing_;
+  double state_stamp_ = 0.0, writing_stamp_ = 0.0;  // their tick's stamp [Unix s]
   bool writing_state_ = false, close_requested_ = false, closing_ = false, open_ = false;
   std::atomic<bool> want_state_{true}, want_events_{true};
   std::atomic<double> rate_{0.0};

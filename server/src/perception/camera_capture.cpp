@@ -4,6 +4,8 @@
 
 #include <opencv2/videoio.hpp>
 
+#include <pthread.h>
+
 #include <chrono>
 #include <cstdio>
 #include <stdexcept>
@@ -45,7 +47,10 @@ bool CameraCapture::start() {
   }
   impl_->is_file = !device;
   stop_ = false;
-  thread_ = std::thread([this] { run(); });
+  thread_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "capstack-camera");
+    run();
+  });
   return true;
 }
 

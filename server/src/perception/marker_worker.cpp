@@ -6,6 +6,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <pthread.h>
+
 #include <chrono>
 
 namespace capstack::server {
@@ -37,7 +39,10 @@ void MarkerWorker::start() {
     std::lock_guard lock(mutex_);
     stop_ = false;
   }
-  thread_ = std::thread([this] { run(); });
+  thread_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "capstack-marker");
+    run();
+  });
 }
 
 void MarkerWorker::stop() {

@@ -2,6 +2,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <pthread.h>
+
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -30,7 +32,10 @@ Recorder::Recorder(const std::string& path, const std::string& description)
   if (!out_) throw std::runtime_error("--record: cannot write '" + path + "'");
   queue_.reserve(256);
   writing_.reserve(256);
-  thread_ = std::thread([this] { run(); });
+  thread_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "capstack-record");
+    run();
+  });
 }
 
 Recorder::~Recorder() {

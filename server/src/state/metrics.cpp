@@ -44,11 +44,16 @@ constexpr std::array<double, 36> kJitterBounds{
     1e-4,   1.1e-4, 1.2e-4, 1.3e-4, 1.4e-4, 1.5e-4, 1.6e-4, 1.7e-4, 1.8e-4, 1.9e-4, 2e-4,   2.2e-4,
     2.5e-4, 3e-4,   3.5e-4, 4e-4,   5e-4,   7.5e-4, 1e-3,   2e-3,   5e-3,   1e-2,   2e-2,   5e-2};
 
+constexpr std::array<double, 24> kStreamBounds{
+    1e-5,   2e-5,   3e-5,   5e-5,   7.5e-5, 1e-4,   1.5e-4, 2e-4,   3e-4,   4e-4,   5e-4,   6e-4,
+    7e-4,   8e-4,   9e-4,   1e-3,   1.2e-3, 1.5e-3, 2e-3,   3e-3,   5e-3,   1e-2,   2e-2,   5e-2};
+
 constexpr std::array<double, 16> kDetectionBounds{1e-3, 2e-3, 3e-3, 5e-3, 7.5e-3, 1e-2, 1.5e-2, 2e-2,
                                                   3e-2, 5e-2, 7.5e-2, 0.1, 0.15, 0.25, 0.5, 1.0};
 
 Metrics::Metrics()
     : tick_seconds(kTimeBounds), solve_seconds(kTimeBounds), publish_seconds(kTimeBounds), jitter_seconds(kJitterBounds),
+      stream_wake_seconds(kStreamBounds), stream_dispatch_seconds(kStreamBounds), stream_written_seconds(kStreamBounds),
       detection_seconds(kDetectionBounds) {}
 
 std::string Metrics::render() const {
@@ -67,6 +72,11 @@ std::string Metrics::render() const {
   solve_seconds.render(out, "capstack_solve_seconds", "Hierarchical QP solve duration.");
   jitter_seconds.render(out, "capstack_loop_jitter_seconds", "How late the control loop woke up for a tick.");
   publish_seconds.render(out, "capstack_publish_seconds", "Serialising one state frame.");
+  stream_wake_seconds.render(out, "capstack_stream_wake_seconds", "From a state frame's tick to the publisher thread awake.");
+  stream_dispatch_seconds.render(out, "capstack_stream_dispatch_seconds",
+                                 "From a state frame's tick to a client's connection taking it (per client).");
+  stream_written_seconds.render(out, "capstack_stream_written_seconds",
+                                "From a state frame's tick to its write to a client completed (per client).");
   line(out, "# HELP capstack_clients Connected WebSocket clients.\n# TYPE capstack_clients gauge\ncapstack_clients %lld\n",
        static_cast<long long>(clients.load(std::memory_order_relaxed)));
   counter(out, "capstack_clients_total", "WebSocket clients accepted.", clients_total.load(std::memory_order_relaxed));
@@ -105,5 +115,6 @@ std::string Metrics::render() const {
 
 template class Histogram<16>;
 template class Histogram<36>;
+template class Histogram<24>;
 
 }  // namespace capstack::server

@@ -32,11 +32,17 @@ using TimeHistogram = Histogram<16>;
 // The loop's wake-up lateness: 10–20 µs steps around the 200 µs jitter goal, so that a p99 near
 // it is read within a few per cent rather than interpolated across a 200–300–500 µs bucket.
 using JitterHistogram = Histogram<36>;
+// A state frame's way out, measured from its tick's stamp: 10–100 µs steps up to the 2 ms goal.
+using StreamHistogram = Histogram<24>;
 
 struct Metrics {
   Metrics();
   TimeHistogram tick_seconds, solve_seconds, publish_seconds;
   JitterHistogram jitter_seconds;
+  // Each state frame from its tick's stamp (the end of the tick) to: the publisher thread awake
+  // (once per frame), a session's strand running its hand-over (per session), the session's
+  // write of it completed (per session; the kernel has the bytes).
+  StreamHistogram stream_wake_seconds, stream_dispatch_seconds, stream_written_seconds;
   std::atomic<std::uint64_t> ticks{0}, overruns{0}, held_ticks{0};
   std::atomic<std::uint64_t> commands_accepted{0}, commands_rejected{0};
   std::atomic<std::uint64_t> frames_published{0}, frames_sent{0}, frames_dropped{0};
