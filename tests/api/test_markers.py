@@ -360,7 +360,20 @@ class MarkersRolesTest(ServerTest):
             s0 = await c.fresh_state()
             q0 = s0["q"]
             # The gaze task starts looking 1 m ahead (error 0); the first frame of the cup makes it look away.
+            # The error is read from every state frame (sampling it after each image would miss the
+            # peak when the machine is loaded: the head has turned by the time the sample comes).
             errors = []
+            done = asyncio.Event()
+
+            async def collect():
+                seq = s0["seq"]
+                while not done.is_set():
+                    st = c.state
+                    if st is not None and st["seq"] != seq:
+                        seq = st["seq"]
+                        errors.append(task_error(st, "head_gaze"))
+                    await asyncio.sleep(0.004)
+            collector = asyncio.ensure_future(collect())
             end = time.time() + 4.0
             k = 0
             while time.time() < end:
@@ -368,7 +381,9 @@ class MarkersRolesTest(ServerTest):
                 self.assertEqual((await c.reply(f"c{k}", timeout=10))["type"], "ack")
                 k += 1
                 await asyncio.sleep(0.1)
-                errors.append(task_error(await c.fresh_state(), "head_gaze"))
+            await c.fresh_state()
+            done.set()
+            await collector
             peak = errors.index(max(errors))
             err0 = errors[peak]
             s = await c.fresh_state()
@@ -382,7 +397,7 @@ class MarkersRolesTest(ServerTest):
             print(f"\n[ markers ] head gaze error {err0:.3f} → {errors[-1]:.4f}, target error "
                   f"{norm(sub(target, truth)) * 1000:.1f} mm", file=sys.stderr)
             self.assertGreater(err0, 0.3, "the cup is well off the head's initial view axis")
-            self.assertLess(peak, 5, "the error peaks when the cup is first seen")
+            self.assertLess(peak, 30, "the error peaks when the cup is first seen (within the first 0.5 s)")
             self.assertLess(errors[-1], 0.02)
             later = errors[peak:]
             self.assertTrue(all(b <= a + 0.02 for a, b in zip(later, later[1:])), f"goes down: {later}")
