@@ -39,6 +39,52 @@ const FRAGMENT = /* glsl */ `
 varying vec4 vColor;
 void main() { gl_FragColor = vColor; }`;
 
+// Lines and points: RGBA per vertex (linear RGB), sRGB-encoded per vertex (a segment has one
+// colour, so this is exact), no fog; the fragment shader writes the colour.
+const LINE_VERTEX = /* glsl */ `
+attribute vec4 color;
+uniform float pointSize;
+uniform float opacity;
+varying vec4 vColor;
+void main() {
+  gl_Position = projectionMatrix * modelViewMatrix * vec4(position, 1.0);
+  gl_PointSize = pointSize;
+  vec3 c = clamp(color.rgb, 0.0, 1.0);
+  vColor = vec4(mix(c * 12.92, 1.055 * pow(c, vec3(0.41666)) - 0.055, step(0.0031308, c)), color.a * opacity);
+}`;
+
+/** Material of the line batch, the floor grid and the witness points (`pointSize` in pixels of the
+ *  drawing buffer: scale it with the pixel ratio). */
+export function lineMaterial({ depthTest = false, depthWrite = false, opacity = 1, pointSize = 1 } = {}) {
+  return new THREE.ShaderMaterial({
+    vertexShader: LINE_VERTEX,
+    fragmentShader: FRAGMENT,
+    transparent: true,
+    depthTest,
+    depthWrite,
+    uniforms: { opacity: { value: opacity }, pointSize: { value: pointSize } },
+  });
+}
+
+/** The floor grid in the xy plane: `divisions` cells of size/divisions, the centre lines in
+ *  `center`, the others in `color` (hex sRGB), drawn with lineMaterial under everything. */
+export function floorGrid(size, divisions, center, color, opacity) {
+  const c1 = new THREE.Color(center), c2 = new THREE.Color(color);
+  const pos = [], col = [];
+  const half = size / 2, step = size / divisions;
+  for (let i = 0; i <= divisions; i++) {
+    const k = -half + i * step, c = 2 * i === divisions ? c1 : c2;
+    pos.push(-half, k, 0, half, k, 0, k, -half, 0, k, half, 0);
+    for (let v = 0; v < 4; v++) col.push(c.r, c.g, c.b, 1);
+  }
+  const g = new THREE.BufferGeometry();
+  g.setAttribute('position', new THREE.Float32BufferAttribute(pos, 3));
+  g.setAttribute('color', new THREE.Float32BufferAttribute(col, 4));
+  const grid = new THREE.LineSegments(g, lineMaterial({ depthTest: true, opacity }));
+  grid.frustumCulled = false;
+  return grid;
+}
+
 /** The shared material of the solid batches: translucent, lit per vertex. `lights`: hemisphere
  *  sky/ground colours and a sun (colour, direction towards it); `fog`: THREE.Fog (linear). */
 export function solidMaterial({ sky, ground, sun, sunDir, fog }) {
@@ -63,7 +109,7 @@ export function solidMaterial({ sky, ground, sun, sunDir, fog }) {
 
 /** Unit capsule along y (radius 1, no cylinder length: the shader stretches it by iHalf) with
  *  `radial` sides and `rings` latitude steps per half-sphere; attribute `side` ±1 per half. */
-export function unitCapsuleGeometry(radial = 12, rings = 3) {
+export function unitCapsuleGeometry(radial = 10, rings = 3) {
   const pos = [], nrm = [], side = [], idx = [];
   const ring = [];
   for (const s of [1, -1]) {
@@ -196,7 +242,7 @@ export class LineBatch {
     g.setAttribute('position', this.pos);
     g.setAttribute('color', this.col);
     g.setDrawRange(0, 0);
-    this.lines = new THREE.LineSegments(g, new THREE.LineBasicMaterial({ vertexColors: true, transparent: true, depthTest: false }));
+    this.lines = new THREE.LineSegments(g, lineMaterial());
     this.lines.frustumCulled = false;
     this.capacity = capacity;
     this.n = 0;

@@ -68,7 +68,9 @@ class App {
     requestAnimationFrame((t) => this.frame(t));
     setInterval(pm.wrap(() => this.slowTick()), 250);
     setInterval(pm.wrap(() => this.teleopTick()), TELEOP_PERIOD / 2);
-    setInterval(pm.wrap(() => { for (const p of plots) p.draw(); this.matrix.draw(); }), 66);
+    // 10 Hz: without a GPU each redraw of the 2-D canvases costs the renderer and the compositor
+    // about as much as its JS (docs/dashboard.md, Performance).
+    setInterval(pm.wrap(() => { for (const p of plots) p.draw(); this.matrix.draw(); }), 100);
   }
 
   // ------------------------------------------------------------------ model

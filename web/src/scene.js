@@ -11,7 +11,7 @@ import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { TransformControls } from 'three/addons/controls/TransformControls.js';
 import { distanceColor, NEUTRAL } from './colors.js';
-import { solidMaterial, unitCapsuleGeometry, unitBoxGeometry, SolidBatch, LineBatch } from './batches.js';
+import { solidMaterial, lineMaterial, floorGrid, unitCapsuleGeometry, unitBoxGeometry, SolidBatch, LineBatch } from './batches.js';
 import { ResolutionGovernor } from './resolution.js';
 
 const Y = new THREE.Vector3(0, 1, 0);
@@ -70,21 +70,20 @@ export class SceneView extends EventTarget {
     this.orbit.addEventListener('change', () => this.invalidate());
 
     // Floor: a grid in the xy plane (the world axes at the origin are in the line batch).
-    const grid = new THREE.GridHelper(6, 30, 0x3a4a5c, 0x223040);
-    grid.rotation.x = Math.PI / 2;
-    grid.material.transparent = true;
-    grid.material.opacity = 0.8;
     // Drawn first, under everything: it need not write depth, and the fog hardly reaches it (it
-    // starts 6 m from the camera); both cost per pixel in a software rasteriser.
-    grid.material.depthWrite = false;
-    grid.material.fog = false;
+    // starts 6 m from the camera); both would cost per pixel in a software rasteriser.
+    const grid = floorGrid(6, 30, 0x3a4a5c, 0x223040, 0.8);
+    grid.name = 'grid';
     this.scene.add(grid);
     this.staticDisposables = [grid.geometry, grid.material];
 
     // Shared geometries and the solids' material: lit per vertex by a sky/ground hemisphere and a
     // sun (the lights three's Lambert material used here before, at the same intensities).
     this.solidMat = solidMaterial({ sky: [0xdde8ff, 1.6], ground: [0x202830, 1.6], sun: [0xffffff, 1.8], sunDir: [2, -3, 5], fog: this.scene.fog });
-    this.capsuleGeom = unitCapsuleGeometry(12, 3);
+    // 10 sides, 3 rings per half: 120 triangles. SwiftShader rasterises in batches of up to 128
+    // triangles per instance, and a batch costs about the same however few pixels it covers: 12
+    // sides (144 triangles, two batches) took 60 % longer.
+    this.capsuleGeom = unitCapsuleGeometry(10, 3);
     this.boxGeom = unitBoxGeometry();
 
     this.model = null;
@@ -202,7 +201,7 @@ export class SceneView extends EventTarget {
     wg.setAttribute('position', new THREE.BufferAttribute(new Float32Array(m * 6), 3).setUsage(THREE.DynamicDrawUsage));
     wg.setAttribute('color', new THREE.BufferAttribute(new Float32Array(m * 8), 4).setUsage(THREE.DynamicDrawUsage));
     wg.setDrawRange(0, 0);
-    const pts = new THREE.Points(wg, new THREE.PointsMaterial({ size: 5, sizeAttenuation: false, vertexColors: true, transparent: true, depthTest: false }));
+    const pts = new THREE.Points(wg, lineMaterial({ pointSize: 5 }));
     pts.frustumCulled = false;
     pts.renderOrder = 3;
     pts.visible = false;
@@ -622,6 +621,7 @@ export class SceneView extends EventTarget {
     this.needsRender = false;
     this.renders++;
     this.addTargets();
+    if (this.witness) this.witness.material.uniforms.pointSize.value = 5 * this.pixelRatio;
     this.renderer.render(this.scene, this.camera);
     // Target names next to their handles (DOM labels, moved with a transform). The view's size
     // is the one resize() saw (reading clientWidth here could force a layout every frame), and a
