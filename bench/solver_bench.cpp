@@ -8,10 +8,12 @@
 //  * the published anchor shape with data drifting every solve like a control loop: 22
 //    variables; level 0: 22 bounds ±1; level 1: 30 random one-sided inequalities; level 2: two
 //    6-row equality tasks; level 3: 22-row posture equality. Undamped (exact) levels.
-// Each solve is timed individually; counters report the median and p99 in µs.
+// Each solve is timed individually; counters report the median and p99 in µs. The solver's
+// kernels use AVX2+FMA where the CPU has it; AnchorWarmBaseline runs the SSE2 set.
 // Anchors on this machine class (warm-started): soth ~28 µs, LexLS 12–29 µs.
 
 #include "capstack/scenario/scenario.hpp"
+#include "capstack/solver/dense_qr.hpp"
 #include "capstack/solver/hqp.hpp"
 #include "capstack/tasks/frame_task.hpp"
 #include "reference_cascade.hpp"
@@ -155,6 +157,13 @@ void BM_Hqp_DemoBallWarm(benchmark::State& state) { runSolver(state, demoBallSeq
 void BM_Reference_DemoBall(benchmark::State& state) { runReference(state, demoBallSequence()); }
 void BM_Hqp_AnchorWarm(benchmark::State& state) { runSolver(state, anchorSequence(), true); }
 void BM_Hqp_AnchorCold(benchmark::State& state) { runSolver(state, anchorSequence(), false); }
+// The same with the baseline (SSE2) kernels, as on a CPU without AVX2/FMA.
+void BM_Hqp_AnchorWarmBaseline(benchmark::State& state) {
+  const auto previous = dense::activeKernels();
+  dense::selectKernels(dense::KernelIsa::Baseline);
+  runSolver(state, anchorSequence(), true);
+  dense::selectKernels(previous);
+}
 void BM_Reference_Anchor(benchmark::State& state) { runReference(state, anchorSequence()); }
 
 }  // namespace
@@ -165,6 +174,7 @@ BENCHMARK(BM_Hqp_DemoBallWarm)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Reference_DemoBall)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Hqp_AnchorWarm)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Hqp_AnchorCold)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Hqp_AnchorWarmBaseline)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Reference_Anchor)->Unit(benchmark::kMicrosecond);
 
 int main(int argc, char** argv) {

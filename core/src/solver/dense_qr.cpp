@@ -21,65 +21,108 @@ namespace {
 // passing 32-byte vectors without AVX does not apply.
 #pragma GCC diagnostic ignored "-Wpsabi"
 
-typedef double V4 __attribute__((vector_size(32)));
+// V4n: one AVX register (the AVX2 set). V4p: a pair of SSE2 registers (the baseline set;
+// GCC's lowering of a 32-byte vector type without AVX goes through memory).
+typedef double V4n __attribute__((vector_size(32)));
+typedef double V2 __attribute__((vector_size(16)));
+struct V4p {
+  V2 a, b;
+};
+CAPSTACK_INLINE V4p operator+(V4p x, V4p y) { return {x.a + y.a, x.b + y.b}; }
+CAPSTACK_INLINE V4p operator-(V4p x, V4p y) { return {x.a - y.a, x.b - y.b}; }
+CAPSTACK_INLINE V4p operator*(V4p x, V4p y) { return {x.a * y.a, x.b * y.b}; }
+CAPSTACK_INLINE V4p operator/(V4p x, V4p y) { return {x.a / y.a, x.b / y.b}; }
+CAPSTACK_INLINE V4p& operator+=(V4p& x, V4p y) { return x = x + y; }
 
-CAPSTACK_INLINE V4 load(const double* p) {
-  V4 v;
+template <class V>
+CAPSTACK_INLINE V ld(const double* p) {
+  V v;
   std::memcpy(&v, p, sizeof v);
   return v;
 }
-CAPSTACK_INLINE void store(double* p, V4 v) { std::memcpy(p, &v, sizeof v); }
+template <class V>
+CAPSTACK_INLINE void store(double* p, V v) {
+  std::memcpy(p, &v, sizeof v);
+}
+template <class V>
+CAPSTACK_INLINE V splat(double s) {
+  const double a[4] = {s, s, s, s};
+  return ld<V>(a);
+}
+template <class V>
+CAPSTACK_INLINE V zero() {
+  return splat<V>(0.0);
+}
+CAPSTACK_INLINE double hsum(V4n s) { return (s[0] + s[2]) + (s[1] + s[3]); }
+CAPSTACK_INLINE double hsum(V4p s) {
+  const V2 t = s.a + s.b;
+  return t[0] + t[1];
+}
+// The four horizontal sums at once.
+CAPSTACK_INLINE void hsum4(V4n s0, V4n s1, V4n s2, V4n s3, double* d) {
+  const V4n u0 = __builtin_shufflevector(s0, s1, 0, 1, 4, 5) + __builtin_shufflevector(s0, s1, 2, 3, 6, 7);
+  const V4n u1 = __builtin_shufflevector(s2, s3, 0, 1, 4, 5) + __builtin_shufflevector(s2, s3, 2, 3, 6, 7);
+  store(d, __builtin_shufflevector(u0, u1, 0, 2, 4, 6) + __builtin_shufflevector(u0, u1, 1, 3, 5, 7));
+}
+CAPSTACK_INLINE void hsum4(V4p s0, V4p s1, V4p s2, V4p s3, double* d) {
+  const V2 t0 = s0.a + s0.b, t1 = s1.a + s1.b, t2 = s2.a + s2.b, t3 = s3.a + s3.b;
+  store(d, __builtin_shufflevector(t0, t1, 0, 2) + __builtin_shufflevector(t0, t1, 1, 3));
+  store(d + 2, __builtin_shufflevector(t2, t3, 0, 2) + __builtin_shufflevector(t2, t3, 1, 3));
+}
 
 // Lanes kept by the last, overlapping chunk of a length that is not a multiple of four: the
 // chunk [n−4, n) is loaded whole and the lanes already done are masked to zero.
 alignas(32) constexpr double kTailMask[4][4] = {
     {0.0, 0.0, 0.0, 0.0}, {0.0, 0.0, 0.0, 1.0}, {0.0, 0.0, 1.0, 1.0}, {0.0, 1.0, 1.0, 1.0}};
 
-CAPSTACK_INLINE double hsum(V4 s) { return (s[0] + s[2]) + (s[1] + s[3]); }
 
+template <class V>
 CAPSTACK_INLINE double dotK(const double* a, const double* b, Index n) {
   if (n < 4) {
     double s = 0.0;
     for (Index i = 0; i < n; ++i) s += a[i] * b[i];
     return s;
   }
-  V4 s0 = {0.0, 0.0, 0.0, 0.0};
-  V4 s1 = s0;
+  V s0 = zero<V>();
+  V s1 = s0;
   Index i = 0;
   for (; i + 8 <= n; i += 8) {
-    s0 += load(a + i) * load(b + i);
-    s1 += load(a + i + 4) * load(b + i + 4);
+    s0 += ld<V>(a + i) * ld<V>(b + i);
+    s1 += ld<V>(a + i + 4) * ld<V>(b + i + 4);
   }
   if (i + 4 <= n) {
-    s0 += load(a + i) * load(b + i);
+    s0 += ld<V>(a + i) * ld<V>(b + i);
     i += 4;
   }
-  if (i < n) s1 += load(a + n - 4) * load(b + n - 4) * load(kTailMask[n - i]);
+  if (i < n) s1 += ld<V>(a + n - 4) * ld<V>(b + n - 4) * ld<V>(kTailMask[n - i]);
   return hsum(s0 + s1);
 }
 
 // y += s·x
+template <class V>
 CAPSTACK_INLINE void axpyK(double* y, double s, const double* x, Index n) {
   if (n < 4) {
     for (Index i = 0; i < n; ++i) y[i] += s * x[i];
     return;
   }
-  const V4 sv = {s, s, s, s};
+  const V sv = splat<V>(s);
   Index i = 0;
-  for (; i + 4 <= n; i += 4) store(y + i, load(y + i) + sv * load(x + i));
-  if (i < n) store(y + n - 4, load(y + n - 4) + sv * load(x + n - 4) * load(kTailMask[n - i]));
+  for (; i + 4 <= n; i += 4) store(y + i, ld<V>(y + i) + sv * ld<V>(x + i));
+  if (i < n) store(y + n - 4, ld<V>(y + n - 4) + sv * ld<V>(x + n - 4) * ld<V>(kTailMask[n - i]));
 }
 
 // Reflector j of a QR (vector v = [1; QR(j+1.., j)], factor t) applied to y (rows j.. of a
 // column).
+template <class V>
 CAPSTACK_INLINE void reflectK(const double* v, double t, double* y, Index len) {
-  const double s = t * (y[0] + dotK(v + 1, y + 1, len - 1));
+  const double s = t * (y[0] + dotK<V>(v + 1, y + 1, len - 1));
   y[0] -= s;
-  axpyK(y + 1, -s, v + 1, len - 1);
+  axpyK<V>(y + 1, -s, v + 1, len - 1);
 }
 
 // The same reflector applied to four columns at once (v loaded once per chunk, four
 // independent sums).
+template <class V>
 CAPSTACK_INLINE void reflect4K(const double* v, double t, double* y0, double* y1, double* y2, double* y3,
                                Index len) {
   const double* v1 = v + 1;
@@ -94,27 +137,25 @@ CAPSTACK_INLINE void reflect4K(const double* v, double t, double* y0, double* y1
       d3 += v[i] * y3[i];
     }
   } else {
-    V4 s0 = {0.0, 0.0, 0.0, 0.0};
-    V4 s1 = s0, s2 = s0, s3 = s0;
+    V s0 = zero<V>();
+    V s1 = s0, s2 = s0, s3 = s0;
     Index i = 0;
     for (; i + 4 <= n; i += 4) {
-      const V4 vv = load(v1 + i);
-      s0 += vv * load(y0 + 1 + i);
-      s1 += vv * load(y1 + 1 + i);
-      s2 += vv * load(y2 + 1 + i);
-      s3 += vv * load(y3 + 1 + i);
+      const V vv = ld<V>(v1 + i);
+      s0 += vv * ld<V>(y0 + 1 + i);
+      s1 += vv * ld<V>(y1 + 1 + i);
+      s2 += vv * ld<V>(y2 + 1 + i);
+      s3 += vv * ld<V>(y3 + 1 + i);
     }
     if (i < n) {
-      const V4 vt = load(v1 + n - 4) * load(kTailMask[n - i]);
-      s0 += vt * load(y0 + 1 + n - 4);
-      s1 += vt * load(y1 + 1 + n - 4);
-      s2 += vt * load(y2 + 1 + n - 4);
-      s3 += vt * load(y3 + 1 + n - 4);
+      const V vt = ld<V>(v1 + n - 4) * ld<V>(kTailMask[n - i]);
+      s0 += vt * ld<V>(y0 + 1 + n - 4);
+      s1 += vt * ld<V>(y1 + 1 + n - 4);
+      s2 += vt * ld<V>(y2 + 1 + n - 4);
+      s3 += vt * ld<V>(y3 + 1 + n - 4);
     }
-    // The four horizontal sums at once.
-    const V4 u0 = __builtin_shufflevector(s0, s1, 0, 1, 4, 5) + __builtin_shufflevector(s0, s1, 2, 3, 6, 7);
-    const V4 u1 = __builtin_shufflevector(s2, s3, 0, 1, 4, 5) + __builtin_shufflevector(s2, s3, 2, 3, 6, 7);
-    const V4 d = __builtin_shufflevector(u0, u1, 0, 2, 4, 6) + __builtin_shufflevector(u0, u1, 1, 3, 5, 7);
+    double d[4];
+    hsum4(s0, s1, s2, s3, d);
     d0 = d[0];
     d1 = d[1];
     d2 = d[2];
@@ -134,25 +175,26 @@ CAPSTACK_INLINE void reflect4K(const double* v, double t, double* y0, double* y1
     }
     return;
   }
-  const V4 b0 = {a0, a0, a0, a0}, b1 = {a1, a1, a1, a1}, b2 = {a2, a2, a2, a2}, b3 = {a3, a3, a3, a3};
+  const V b0 = splat<V>(a0), b1 = {a1, a1, a1, a1}, b2 = {a2, a2, a2, a2}, b3 = {a3, a3, a3, a3};
   Index i = 0;
   for (; i + 4 <= n; i += 4) {
-    const V4 vv = load(v1 + i);
-    store(y0 + 1 + i, load(y0 + 1 + i) - b0 * vv);
-    store(y1 + 1 + i, load(y1 + 1 + i) - b1 * vv);
-    store(y2 + 1 + i, load(y2 + 1 + i) - b2 * vv);
-    store(y3 + 1 + i, load(y3 + 1 + i) - b3 * vv);
+    const V vv = ld<V>(v1 + i);
+    store(y0 + 1 + i, ld<V>(y0 + 1 + i) - b0 * vv);
+    store(y1 + 1 + i, ld<V>(y1 + 1 + i) - b1 * vv);
+    store(y2 + 1 + i, ld<V>(y2 + 1 + i) - b2 * vv);
+    store(y3 + 1 + i, ld<V>(y3 + 1 + i) - b3 * vv);
   }
   if (i < n) {
     const Index o = 1 + n - 4;
-    const V4 vt = load(v1 + n - 4) * load(kTailMask[n - i]);
-    store(y0 + o, load(y0 + o) - b0 * vt);
-    store(y1 + o, load(y1 + o) - b1 * vt);
-    store(y2 + o, load(y2 + o) - b2 * vt);
-    store(y3 + o, load(y3 + o) - b3 * vt);
+    const V vt = ld<V>(v1 + n - 4) * ld<V>(kTailMask[n - i]);
+    store(y0 + o, ld<V>(y0 + o) - b0 * vt);
+    store(y1 + o, ld<V>(y1 + o) - b1 * vt);
+    store(y2 + o, ld<V>(y2 + o) - b2 * vt);
+    store(y3 + o, ld<V>(y3 + o) - b3 * vt);
   }
 }
 
+template <class V>
 CAPSTACK_INLINE Index qrK(double* A, Index lda, Index m, Index k, Index carried, double* tau, Index* perm,
                           double* norms, double tol, bool pivot) {
   for (Index j = 0; j < k; ++j) perm[j] = j;
@@ -163,7 +205,7 @@ CAPSTACK_INLINE Index qrK(double* A, Index lda, Index m, Index k, Index carried,
   // has eaten most of them (as LAPACK's xGEQP3 does). norms[k..2k) keeps the last exact value.
   double* exact = norms + k;
   if (pivot) {
-    for (Index c = 0; c < k; ++c) exact[c] = norms[c] = dotK(A + c * lda, A + c * lda, m);
+    for (Index c = 0; c < k; ++c) exact[c] = norms[c] = dotK<V>(A + c * lda, A + c * lda, m);
   }
   Index rank = 0;
   for (Index j = 0; j < steps; ++j) {
@@ -186,7 +228,7 @@ CAPSTACK_INLINE Index qrK(double* A, Index lda, Index m, Index k, Index carried,
       }
     }
     double* x = A + j * lda + j;
-    const double normx = std::sqrt(x[0] * x[0] + dotK(x + 1, x + 1, len - 1));
+    const double normx = std::sqrt(x[0] * x[0] + dotK<V>(x + 1, x + 1, len - 1));
     if (normx <= tol || normx == 0.0) break;
     const double alpha = x[0];
     const double beta = alpha >= 0.0 ? -normx : normx;
@@ -194,23 +236,23 @@ CAPSTACK_INLINE Index qrK(double* A, Index lda, Index m, Index k, Index carried,
     tau[j] = t;
     const double d = alpha - beta;
     {
-      const V4 dv = {d, d, d, d};
+      const V dv = splat<V>(d);
       Index i = 1;
-      for (; i + 4 <= len; i += 4) store(x + i, load(x + i) / dv);
+      for (; i + 4 <= len; i += 4) store(x + i, ld<V>(x + i) / dv);
       for (; i < len; ++i) x[i] /= d;
     }
     x[0] = beta;
     Index c0 = j + 1;
     for (; c0 + 4 <= kt; c0 += 4) {
       double* y = A + c0 * lda + j;
-      reflect4K(x, t, y, y + lda, y + 2 * lda, y + 3 * lda, len);
+      reflect4K<V>(x, t, y, y + lda, y + 2 * lda, y + 3 * lda, len);
     }
-    for (Index c = c0; c < kt; ++c) reflectK(x, t, A + c * lda + j, len);
+    for (Index c = c0; c < kt; ++c) reflectK<V>(x, t, A + c * lda + j, len);
     if (pivot) {
       for (Index c = j + 1; c < k; ++c) {
         const double* y = A + c * lda + j;
         norms[c] -= y[0] * y[0];
-        if (norms[c] <= 1e-4 * exact[c]) exact[c] = norms[c] = dotK(y + 1, y + 1, len - 1);
+        if (norms[c] <= 1e-4 * exact[c]) exact[c] = norms[c] = dotK<V>(y + 1, y + 1, len - 1);
       }
     }
     rank = j + 1;
@@ -218,14 +260,16 @@ CAPSTACK_INLINE Index qrK(double* A, Index lda, Index m, Index k, Index carried,
   return rank;
 }
 
+template <class V>
 CAPSTACK_INLINE void applyQtK(const double* QR, Index ld, Index m, const double* tau, Index count, double* B,
                               Index ldb, Index cols) {
   for (Index c = 0; c < cols; ++c) {
     double* b = B + c * ldb;
-    for (Index j = 0; j < count; ++j) reflectK(QR + j * ld + j, tau[j], b + j, m - j);
+    for (Index j = 0; j < count; ++j) reflectK<V>(QR + j * ld + j, tau[j], b + j, m - j);
   }
 }
 
+template <class V>
 CAPSTACK_INLINE void applyQK(const double* QR, Index ld, Index m, const double* tau, Index count, double* B,
                              Index ldb, Index cols) {
   if (cols >= 4) {
@@ -234,28 +278,31 @@ CAPSTACK_INLINE void applyQK(const double* QR, Index ld, Index m, const double* 
     for (; c0 + 4 <= cols; c0 += 4) {
       double* b = B + c0 * ldb;
       for (Index j = count - 1; j >= 0; --j)
-        reflect4K(QR + j * ld + j, tau[j], b + j, b + ldb + j, b + 2 * ldb + j, b + 3 * ldb + j, m - j);
+        reflect4K<V>(QR + j * ld + j, tau[j], b + j, b + ldb + j, b + 2 * ldb + j, b + 3 * ldb + j, m - j);
     }
     B += c0 * ldb;
     cols -= c0;
   }
   for (Index c = 0; c < cols; ++c) {
     double* b = B + c * ldb;
-    for (Index j = count - 1; j >= 0; --j) reflectK(QR + j * ld + j, tau[j], b + j, m - j);
+    for (Index j = count - 1; j >= 0; --j) reflectK<V>(QR + j * ld + j, tau[j], b + j, m - j);
   }
 }
 
+template <class V>
 CAPSTACK_INLINE void multiplyTransposedK(const double* M, Index ld, Index rows, Index cols, const double* c,
                                          double* out) {
-  for (Index j = 0; j < cols; ++j) out[j] = dotK(M + j * ld, c, rows);
+  for (Index j = 0; j < cols; ++j) out[j] = dotK<V>(M + j * ld, c, rows);
 }
 
+template <class V>
 CAPSTACK_INLINE void multiplyK(const double* M, Index ld, Index rows, Index cols, const double* q, double* out) {
   std::fill(out, out + rows, 0.0);
-  for (Index j = 0; j < cols; ++j) axpyK(out, q[j], M + j * ld, rows);
+  for (Index j = 0; j < cols; ++j) axpyK<V>(out, q[j], M + j * ld, rows);
 }
 
 // Four rows at a time: y is loaded once per chunk and the four sums are independent.
+template <class V>
 CAPSTACK_INLINE void dotRowsK(const double* const* rows, Index count, const double* y, Index n, double* out) {
   Index r = 0;
   for (; r + 4 <= count; r += 4) {
@@ -263,20 +310,19 @@ CAPSTACK_INLINE void dotRowsK(const double* const* rows, Index count, const doub
     const double* a1 = rows[r + 1];
     const double* a2 = rows[r + 2];
     const double* a3 = rows[r + 3];
-    V4 s0 = {0.0, 0.0, 0.0, 0.0};
-    V4 s1 = s0, s2 = s0, s3 = s0;
+    V s0 = zero<V>();
+    V s1 = s0, s2 = s0, s3 = s0;
     Index i = 0;
     for (; i + 4 <= n; i += 4) {
-      const V4 yv = load(y + i);
-      s0 += load(a0 + i) * yv;
-      s1 += load(a1 + i) * yv;
-      s2 += load(a2 + i) * yv;
-      s3 += load(a3 + i) * yv;
+      const V yv = ld<V>(y + i);
+      s0 += ld<V>(a0 + i) * yv;
+      s1 += ld<V>(a1 + i) * yv;
+      s2 += ld<V>(a2 + i) * yv;
+      s3 += ld<V>(a3 + i) * yv;
     }
-    double t0 = (s0[0] + s0[2]) + (s0[1] + s0[3]);
-    double t1 = (s1[0] + s1[2]) + (s1[1] + s1[3]);
-    double t2 = (s2[0] + s2[2]) + (s2[1] + s2[3]);
-    double t3 = (s3[0] + s3[2]) + (s3[1] + s3[3]);
+    double d[4];
+    hsum4(s0, s1, s2, s3, d);
+    double t0 = d[0], t1 = d[1], t2 = d[2], t3 = d[3];
     for (; i < n; ++i) {
       t0 += a0[i] * y[i];
       t1 += a1[i] * y[i];
@@ -288,7 +334,12 @@ CAPSTACK_INLINE void dotRowsK(const double* const* rows, Index count, const doub
     out[r + 2] = t2;
     out[r + 3] = t3;
   }
-  for (; r < count; ++r) out[r] = dotK(rows[r], y, n);
+  for (; r < count; ++r) out[r] = dotK<V>(rows[r], y, n);
+}
+
+template <class V>
+CAPSTACK_INLINE void squaredNormsK(const double* const* rows, Index count, Index n, double* out) {
+  for (Index r = 0; r < count; ++r) out[r] = dotK<V>(rows[r], rows[r], n);
 }
 
 struct Kernels {
@@ -298,39 +349,43 @@ struct Kernels {
   void (*multiplyTransposed)(const double*, Index, Index, Index, const double*, double*);
   void (*multiply)(const double*, Index, Index, Index, const double*, double*);
   void (*dotRows)(const double* const*, Index, const double*, Index, double*);
+  void (*squaredNorms)(const double* const*, Index, Index, double*);
 };
 
-#define CAPSTACK_KERNEL_SET(NS, ATTR)                                                                        \
+#define CAPSTACK_KERNEL_SET(NS, ATTR, VT)                                                                        \
   namespace NS {                                                                                             \
   ATTR Index qr(double* A, Index lda, Index m, Index k, Index carried, double* tau, Index* perm,              \
                 double* norms, double tol, bool pivot) {                                                      \
-    return qrK(A, lda, m, k, carried, tau, perm, norms, tol, pivot);                                         \
+    return qrK<VT>(A, lda, m, k, carried, tau, perm, norms, tol, pivot);                                         \
   }                                                                                                          \
   ATTR void applyQt(const double* QR, Index ld, Index m, const double* tau, Index count, double* B, Index ldb, \
                     Index cols) {                                                                            \
-    applyQtK(QR, ld, m, tau, count, B, ldb, cols);                                                           \
+    applyQtK<VT>(QR, ld, m, tau, count, B, ldb, cols);                                                           \
   }                                                                                                          \
   ATTR void applyQ(const double* QR, Index ld, Index m, const double* tau, Index count, double* B, Index ldb,  \
                    Index cols) {                                                                             \
-    applyQK(QR, ld, m, tau, count, B, ldb, cols);                                                            \
+    applyQK<VT>(QR, ld, m, tau, count, B, ldb, cols);                                                            \
   }                                                                                                          \
   ATTR void multiplyTransposed(const double* M, Index ld, Index rows, Index cols, const double* c,            \
                                double* out) {                                                                \
-    multiplyTransposedK(M, ld, rows, cols, c, out);                                                          \
+    multiplyTransposedK<VT>(M, ld, rows, cols, c, out);                                                          \
   }                                                                                                          \
   ATTR void multiply(const double* M, Index ld, Index rows, Index cols, const double* q, double* out) {      \
-    multiplyK(M, ld, rows, cols, q, out);                                                                    \
+    multiplyK<VT>(M, ld, rows, cols, q, out);                                                                    \
   }                                                                                                          \
   ATTR void dotRows(const double* const* rows, Index count, const double* y, Index n, double* out) {         \
-    dotRowsK(rows, count, y, n, out);                                                                        \
+    dotRowsK<VT>(rows, count, y, n, out);                                                                        \
   }                                                                                                          \
-  constexpr Kernels kSet{qr, applyQt, applyQ, multiplyTransposed, multiply, dotRows};                        \
+  ATTR void squaredNorms(const double* const* rows, Index count, Index n, double* out) {                     \
+    squaredNormsK<VT>(rows, count, n, out);                                                                      \
+  }                                                                                                          \
+  constexpr Kernels kSet{qr, applyQt, applyQ, multiplyTransposed, multiply, dotRows, squaredNorms};          \
   }
 
-CAPSTACK_KERNEL_SET(baseline, )
+CAPSTACK_KERNEL_SET(baseline, , V4p)
 #if defined(__x86_64__) && defined(__GNUC__)
 #define CAPSTACK_HAVE_AVX2_KERNELS 1
-CAPSTACK_KERNEL_SET(avx2, __attribute__((target("avx2,fma"))))
+CAPSTACK_KERNEL_SET(avx2, __attribute__((target("avx2,fma"))), V4n)
 #else
 #define CAPSTACK_HAVE_AVX2_KERNELS 0
 #endif
@@ -415,6 +470,10 @@ void multiply(const Eigen::Ref<const Eigen::MatrixXd>& M, const double* q, doubl
 
 void dotRows(const double* const* rows, Index count, const double* y, Index n, double* out) {
   if (count > 0) K().dotRows(rows, count, y, n, out);
+}
+
+void squaredNorms(const double* const* rows, Index count, Index n, double* out) {
+  if (count > 0) K().squaredNorms(rows, count, n, out);
 }
 
 void solveUpper(const Eigen::Ref<const Eigen::MatrixXd>& QR, Index n, Eigen::Ref<Eigen::VectorXd> b) {

@@ -123,7 +123,7 @@ struct HqpSolver::Impl {
   bool z_identity = true;
 
   // Iterates and EQP workspace.
-  VectorXd x, xhat, p, qp, q, g, tmp, rhs_b, v, zx;
+  VectorXd x, xhat, p, qp, q, g, tmp, rhs_b, v, zx, soft_res;
   MatrixXd G, Y, B, Mhat, Ft;
   bool mhat_ready = false;  // Mhat holds the reduced rows of the current soft list (same Z)
   VectorXd tauG, normsG;
@@ -205,6 +205,7 @@ struct HqpSolver::Impl {
     zx.resize(n);
     v.resize(n);
     rhs_b.resize(max_level_rows + n);
+    soft_res.resize(std::max<Index>(max_level_rows, 1));
     G.resize(n, std::max<Index>(total, n));
     Y.resize(n, n);
     B.resize(max_level_rows + n, n);
@@ -281,6 +282,15 @@ struct HqpSolver::Impl {
   bool loadRows(const HqpProblem& prob, HqpSolution& sol) {
     bool rejected = false;
     row_scale = 1.0;
+    // Squared norms of the general rows in one batched pass (unit rows have norm 1).
+    Index m = 0;
+    for (std::size_t k = 0; k < prob.levels.size(); ++k) {
+      const Level& lv = prob.levels[k];
+      for (Index i = 0; i < lv.rows() && i < cap[k]; ++i)
+        if (lv.unitIndex(i) < 0) dot_ptr[static_cast<std::size_t>(m++)] = lv.row(i).data();
+    }
+    dense::squaredNorms(dot_ptr.data(), m, n, dot_val.data());
+    m = 0;
     for (std::size_t k = 0; k < prob.levels.size(); ++k) {
       const Level& lv = prob.levels[k];
       auto& rej = sol.levels[k].rejected_rows;
@@ -293,7 +303,8 @@ struct HqpSolver::Impl {
         coef[gid] = a.data();
         unit[gid] = lv.unitIndex(i);
         double l = lv.lower(i), u = lv.upper(i);
-        const double a2 = unit[gid] >= 0 ? 1.0 : a.squaredNorm();  // NaN or +inf for non-finite coefficients
+        // NaN or +inf for non-finite coefficients.
+        const double a2 = unit[gid] >= 0 ? 1.0 : dot_val[static_cast<std::size_t>(m++)];
         bool bad = !(a2 < kHuge * kHuge) || std::isnan(l) || std::isnan(u);
         if (!bad) {
           if (l <= -kHuge) l = -kInf;
@@ -411,13 +422,16 @@ struct HqpSolver::Impl {
 
   // Lagrange multipliers of the working set at xhat: G λ = ∇f (reduced). Written into tmp.
   void multipliers(double mu) {
-    g.head(r).setZero();
+    // ∇ of ½||w||² in reduced coordinates: Σ residual · reduced row over the active rows.
     for (std::size_t j = 0; j < soft.size(); ++j) {
       const Index gid = soft[j];
       const auto sg = side[static_cast<std::size_t>(gid)];
-      if (sg == kInside) continue;
-      const double res = cx[static_cast<std::size_t>(gid)] - bound(gid, sg);
-      g.head(r) += res * Mhat.col(static_cast<Index>(j)).head(r);
+      soft_res[static_cast<Index>(j)] = sg == kInside ? 0.0 : cx[static_cast<std::size_t>(gid)] - bound(gid, sg);
+    }
+    if (soft.empty()) {
+      g.head(r).setZero();
+    } else {
+      dense::multiply(Mhat.topLeftCorner(r, static_cast<Index>(soft.size())), soft_res.data(), g.data());
     }
     if (mu > 0.0) {
       if (z_identity) {
@@ -754,12 +768,12 @@ struct HqpSolver::Impl {
       return;
     }
     // The nullspace of the reduced frozen rows: the last s columns of Q.
-    auto Ys = Y.topLeftCorner(r, s);
+    // Built in place in Z when Z was the identity (r = n then).
+    auto Ys = z_identity ? Z.topLeftCorner(r, s) : Y.topLeftCorner(r, s);
     Ys.setZero();
     for (Index c = 0; c < s; ++c) Ys(rk + c, c) = 1.0;
     dense::applyQColumns(Gb, tauG.data(), rk, Ys);
     if (z_identity) {
-      Z.leftCols(s) = Y.topLeftCorner(n, s);
       z_identity = false;
     } else {
       for (Index c = 0; c < s; ++c) dense::multiply(Z.leftCols(r), Y.col(c).data(), Ztmp.col(c).data());

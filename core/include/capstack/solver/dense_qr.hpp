@@ -53,6 +53,9 @@ void multiply(const Eigen::Ref<const Eigen::MatrixXd>& M, const double* q, doubl
 // out[i] = rows[i]·y for count rows of length n (each row contiguous).
 void dotRows(const double* const* rows, Index count, const double* y, Index n, double* out);
 
+// out[i] = ||rows[i]||² for count rows of length n (NaN or +inf for non-finite entries).
+void squaredNorms(const double* const* rows, Index count, Index n, double* out);
+
 // Workspace for minNormLeastSquares, sized for up to max_rows × max_cols.
 struct LsqWorkspace {
   void resize(Index max_rows, Index max_cols);
