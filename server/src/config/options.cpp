@@ -82,8 +82,10 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
     if (value == "auto") o.control_cpu = ServerOptions::kAutoCpu;
     else if (value == "none") o.control_cpu = ServerOptions::kNoCpu;
     else {
+      if (value.empty() || value.find_first_not_of("0123456789") != std::string::npos)
+        throw std::invalid_argument(what + ": must be auto, none or a CPU number, got '" + value + "'");
       const double v = parseNumber(what, value);
-      if (!(v >= 0 && v < 1024) || v != std::floor(v)) throw std::invalid_argument(what + ": must be auto, none or a CPU number");
+      if (!(v >= 0 && v < 1024)) throw std::invalid_argument(what + ": must be auto, none or a CPU number below 1024");
       o.control_cpu = static_cast<int>(v);
     }
   }

@@ -28,7 +28,7 @@ struct ServerOptions {
   // The control loop's CPU; the server's other threads stay off it. kAutoCpu: the last CPU the
   // process may use when it may use two or more, else none; kNoCpu: no pinning.
   static constexpr int kAutoCpu = -2, kNoCpu = -1;
-  int control_cpu = kAutoCpu;
+  int control_cpu = kNoCpu;
   bool publisher_on_control_cpu = true;  // the publisher thread shares the control loop's CPU
   // Marker perception (docs/markers.md).
   std::size_t max_image_bytes = 8 * 1024 * 1024;  // a posted camera image
