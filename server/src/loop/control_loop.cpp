@@ -8,6 +8,7 @@
 #include "capstack/tasks/frame_task.hpp"
 #include "capstack/tasks/gaze_task.hpp"
 #include "capstack/tasks/multi_point_task.hpp"
+#include "state/unix_time.hpp"
 
 #include <pthread.h>
 #include <sched.h>
@@ -36,10 +37,6 @@ struct CommandError {
 [[noreturn]] void fail(std::string code, std::string message) { throw CommandError{std::move(code), std::move(message)}; }
 
 double toSeconds(ControlLoop::Clock::duration d) { return std::chrono::duration<double>(d).count(); }
-
-double unixNow() {
-  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
 
 Eigen::Vector3d v3(const pr::Vec3& v) { return {v[0], v[1], v[2]}; }
 

@@ -6,6 +6,7 @@
 
 #include "capstack/tasks/frame_task.hpp"
 #include "capstack/tasks/gaze_task.hpp"
+#include "state/unix_time.hpp"
 
 #include <algorithm>
 #include <string_view>
@@ -19,8 +20,6 @@ namespace pc = perception;
 constexpr std::size_t kMaxTagsPerFrame = 32;
 
 double seconds(ControlLoop::Clock::time_point t) { return std::chrono::duration<double>(t.time_since_epoch()).count(); }
-
-double unixNow() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
 
 Eigen::Isometry3d pose(const Eigen::Vector3d& p, const Eigen::Quaterniond& q) {
   Eigen::Isometry3d X = Eigen::Isometry3d::Identity();

@@ -3,6 +3,7 @@
 #include "foxglove/encoder.hpp"
 #include "net/session.hpp"
 #include "protocol/state_json.hpp"
+#include "state/unix_time.hpp"
 
 #include <pthread.h>
 #include <sched.h>
@@ -10,11 +11,6 @@
 #include <chrono>
 
 namespace capstack::server {
-namespace {
-
-double unixNow() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
-
-}  // namespace
 
 Hub::Hub(ControlLoop& loop, Metrics& metrics, const ServerOptions& options)
     : loop_(loop), metrics_(metrics), options_(options), foxglove_(std::make_unique<foxglove::Encoder>(loop)) {}

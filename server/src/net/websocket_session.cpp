@@ -2,6 +2,7 @@
 
 #include "perception/marker_worker.hpp"
 #include "protocol/command.hpp"
+#include "state/unix_time.hpp"
 
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/post.hpp>
@@ -15,12 +16,6 @@ namespace capstack::server {
 
 namespace net = boost::asio;
 using nlohmann::json;
-
-namespace {
-
-double unixNow() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
-
-}  // namespace
 
 WebSocketSession::WebSocketSession(tcp::socket&& socket, Hub& hub) : ws_(std::move(socket)), hub_(hub) {
   tokens_ = 2.0 * hub_.options().max_commands_per_second;

@@ -2,6 +2,7 @@
 
 #include "loop/control_loop.hpp"
 #include "record/recorder.hpp"
+#include "state/unix_time.hpp"
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -13,7 +14,6 @@
 namespace capstack::server {
 namespace {
 
-double unixNow() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
 double steadyNow() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 // The image formats we decode, by their signature.
