@@ -8,6 +8,7 @@
 #include "capstack/tasks/frame_task.hpp"
 #include "capstack/tasks/gaze_task.hpp"
 #include "capstack/tasks/multi_point_task.hpp"
+#include "loop/thread_affinity.hpp"
 #include "state/unix_time.hpp"
 
 #include <pthread.h>
@@ -98,10 +99,7 @@ void ControlLoop::start() {
 void ControlLoop::configureThread() {
   pthread_setname_np(pthread_self(), "capstack-loop");
   if (options_.cpu >= 0) {
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    CPU_SET(options_.cpu, &set);
-    if (const int err = pthread_setaffinity_np(pthread_self(), sizeof set, &set); err != 0)
+    if (const int err = pinCurrentThread(options_.cpu); err != 0)
       std::fprintf(stderr, "warning: the control loop could not be pinned to CPU %d (%s)\n", options_.cpu, std::strerror(err));
   }
   // The default timer slack (50 µs) lets the kernel wake the loop up to 50 µs late on purpose.

@@ -1,12 +1,12 @@
 #include "net/hub.hpp"
 
 #include "foxglove/encoder.hpp"
+#include "loop/thread_affinity.hpp"
 #include "net/session.hpp"
 #include "protocol/state_json.hpp"
 #include "state/unix_time.hpp"
 
 #include <pthread.h>
-#include <sched.h>
 
 #include <chrono>
 
@@ -50,12 +50,7 @@ void Hub::startPublisher(int cpu) {
   stop_ = false;
   publisher_ = std::thread([this, cpu] {
     pthread_setname_np(pthread_self(), "capstack-pub");
-    if (cpu >= 0) {
-      cpu_set_t set;
-      CPU_ZERO(&set);
-      CPU_SET(cpu, &set);
-      pthread_setaffinity_np(pthread_self(), sizeof set, &set);  // failing: it runs where the io threads do
-    }
+    if (cpu >= 0) pinCurrentThread(cpu);  // failing: it runs where the io threads do
     publish();
   });
 }
