@@ -1,9 +1,12 @@
-// capstack-server-bench: N WebSocket clients on loopback subscribed at the stream rate. For each
-// phase (idle, 1 client, N clients, N clients + 1 stalled client) it reports the latency from a
-// state frame's tick (its "stamp") to receipt (p50, p99), the control loop's wake-up jitter
-// (p50, p99, from /metrics histogram deltas), the server's CPU use (/proc/PID/stat) and the
-// machine's load average.
-//   capstack-server-bench --port P --pid PID [--clients 32] [--seconds 10]
+// capstack-server-bench: N WebSocket clients on loopback subscribed at the stream rate. One
+// 1-client phase, then R interleaved rounds of three phases — idle (no client), N clients, N
+// clients + 1 stalled client (a new one each round) — so that the machine's slow drifts fall on
+// every kind of phase alike. For each phase it reports the latency from a state frame's tick (its
+// "stamp") to receipt (p50, p99), the control loop's wake-up jitter (p50, p99, from /metrics
+// histogram deltas) with the loop's run-queue wait and spin gaps, the server's CPU use
+// (/proc/PID/stat) and the machine's load; then every kind of phase pooled over all rounds, and
+// over the rounds whose idle phase met the jitter goal, each with a verdict on the goals.
+//   capstack-server-bench --port P --pid PID [--clients 32] [--seconds 5] [--rounds 4]
 //
 // The clients are one thread and one epoll set of non-blocking sockets with a minimal WebSocket
 // reader (server frames are unmasked): the receipt time is taken right after the bytes that
@@ -231,26 +234,37 @@ struct Client {
 
 struct Samples {
   std::vector<double> receipt, kernel;
+  std::uint64_t reads = 0, wakeups = 0;  // recvmsg calls that returned data, epoll_wait returns with events
 };
 
-// Reads every client until stopped; records frames while `recording`.
+// Reads every client until stopped; records frames while `recording`. Clients come and go
+// between phases (set): the epoll set carries client ids, looked up under the lock, so an event
+// of a client closed meanwhile is skipped.
 class Reader {
  public:
   explicit Reader(int port) : port_(port), epoll_(epoll_create1(0)) {}
   ~Reader() {
     stop_ = true;
     if (thread_.joinable()) thread_.join();
-    for (auto& c : clients_) ::close(c->fd);
+    for (auto& [id, c] : clients_) ::close(c->fd);
     ::close(epoll_);
   }
-  void add(int n) {
+  // Connect or close clients until there are n.
+  void set(int n) {
     std::lock_guard lock(mutex_);
     while (static_cast<int>(clients_.size()) < n) {
-      clients_.push_back(std::make_unique<Client>(port_));
+      auto c = std::make_unique<Client>(port_);
       epoll_event ev{};
       ev.events = EPOLLIN;
-      ev.data.ptr = clients_.back().get();
-      epoll_ctl(epoll_, EPOLL_CTL_ADD, clients_.back()->fd, &ev);
+      ev.data.u64 = next_id_;
+      epoll_ctl(epoll_, EPOLL_CTL_ADD, c->fd, &ev);
+      clients_.emplace(next_id_++, std::move(c));
+    }
+    while (static_cast<int>(clients_.size()) > n) {
+      const auto last = std::prev(clients_.end());
+      epoll_ctl(epoll_, EPOLL_CTL_DEL, last->second->fd, nullptr);
+      ::close(last->second->fd);
+      clients_.erase(last);
     }
   }
   void start() { thread_ = std::thread([this] { run(); }); }
@@ -270,8 +284,12 @@ class Reader {
     char control[256];
     while (!stop_) {
       const int n = epoll_wait(epoll_, events, 64, 100);
+      std::lock_guard lock(mutex_);
+      if (recording_ && n > 0) ++samples_.wakeups;
       for (int i = 0; i < n; ++i) {
-        auto* c = static_cast<Client*>(events[i].data.ptr);
+        const auto it = clients_.find(events[i].data.u64);
+        if (it == clients_.end()) continue;
+        Client* c = it->second.get();
         for (;;) {
           if (c->len == c->buf.size()) c->buf.resize(2 * c->buf.size());
           iovec iov{c->buf.data() + c->len, c->buf.size() - c->len};
@@ -282,6 +300,7 @@ class Reader {
           msg.msg_controllen = sizeof control;
           const ssize_t got = ::recvmsg(c->fd, &msg, 0);
           if (got <= 0) break;
+          if (recording_) ++samples_.reads;
           const double now = unixNow();
           double kernel = 0;
           for (cmsghdr* cm = CMSG_FIRSTHDR(&msg); cm; cm = CMSG_NXTHDR(&msg, cm))
@@ -324,8 +343,7 @@ class Reader {
       if (opcode == 1) c.stamp = text.substr(0, kState.size()) == kState
                                      ? std::strtod(std::string(text.substr(kState.size())).c_str(), nullptr)
                                      : 0;
-      if (fin && (opcode == 0 || opcode == 1) && c.stamp > 0) {  // the message's last fragment
-        std::lock_guard lock(mutex_);
+      if (fin && (opcode == 0 || opcode == 1) && c.stamp > 0) {  // the message's last fragment (under mutex_)
         if (recording_) {
           samples_.receipt.push_back(now - c.stamp);
           if (kernel > 0) samples_.kernel.push_back(kernel - c.stamp);
@@ -343,7 +361,8 @@ class Reader {
   int port_;
   int epoll_;
   std::mutex mutex_;
-  std::vector<std::unique_ptr<Client>> clients_;
+  std::map<std::uint64_t, std::unique_ptr<Client>> clients_;
+  std::uint64_t next_id_ = 1;
   bool recording_ = false;
   Samples samples_;
   std::atomic<bool> stop_{false};
@@ -364,21 +383,23 @@ std::string stage(const std::string& m0, const std::string& m1, const std::strin
   return out;
 }
 
-// The jitter histogram's tail between two scrapes: how many ticks woke later than each bound.
-std::string jitterTail(const std::string& m0, const std::string& m1) {
-  const auto a = histogram(m0, "capstack_loop_jitter_seconds"), b = histogram(m1, "capstack_loop_jitter_seconds");
-  if (a.empty() || b.empty()) return "";
-  const double total = b.rbegin()->second - a.rbegin()->second;
-  std::string out;
-  for (const double le : {20e-6, 50e-6, 100e-6, 200e-6, 500e-6, 1e-3, 2e-3, 5e-3}) {
-    if (!b.count(le) || !a.count(le)) continue;
-    char part[48];
-    std::snprintf(part, sizeof part, " >%.0fus %.0f", le * 1e6, total - (b.at(le) - a.at(le)));
-    out += part;
-  }
+using Hist = std::map<double, double>;
+
+// A tick histogram's tail between two scrapes: how many ticks lay beyond each bound.
+std::string tail(const Hist& a, const Hist& b) {
+  if (b.empty()) return "-";
+  const auto at = [](const Hist& h, double le) { return h.count(le) ? h.at(le) : 0.0; };
+  const double total = b.rbegin()->second - at(a, b.rbegin()->first);
   char head[48];
   std::snprintf(head, sizeof head, "%.0f ticks:", total);
-  return head + out;
+  std::string out = head;
+  for (const double le : {50e-6, 100e-6, 200e-6, 500e-6, 1e-3, 2e-3, 5e-3}) {
+    if (!b.count(le)) continue;
+    char part[48];
+    std::snprintf(part, sizeof part, " >%.0fus %.0f", le * 1e6, total - (b.at(le) - at(a, le)));
+    out += part;
+  }
+  return out;
 }
 
 double percentile(std::vector<double> v, double q) {
@@ -392,30 +413,61 @@ double counter(const std::string& metrics, const std::string& name) {
   return at == std::string::npos ? 0 : std::stod(metrics.substr(at + name.size() + 2));
 }
 
+// One measured phase, kept for the pooled summary.
+struct PhaseRecord {
+  std::string name;
+  int round = 0;  // 0: outside the rounds
+  Samples samples;
+  Hist jitter, run_queue;  // histogram deltas over the phase
+  Hist spin_gap;
+  double latency_p99 = 0, jitter_p99 = 0, cpu = 0;
+};
+
+void addDelta(Hist& into, const Hist& a, const Hist& b) {
+  for (const auto& [le, count] : b) into[le] += count - (a.count(le) ? a.at(le) : 0.0);
+}
+
+double quantile(const Hist& h, double q) {
+  Hist zero;
+  for (const auto& [le, c] : h) zero[le] = 0;
+  return quantileDelta(zero, h, q);
+}
+
+std::string range(const std::vector<double>& v, double scale, int decimals) {
+  if (v.empty()) return "-";
+  char out[64];
+  const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
+  std::snprintf(out, sizeof out, "%.*f-%.*f", decimals, *lo * scale, decimals, *hi * scale);
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string port;
-  int pid = 0, clients = 32;
-  double seconds = 10;
+  int pid = 0, clients = 32, rounds = 4;
+  double seconds = 5;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--port") port = argv[i + 1];
     else if (a == "--pid") pid = std::atoi(argv[i + 1]);
     else if (a == "--clients") clients = std::atoi(argv[i + 1]);
     else if (a == "--seconds") seconds = std::atof(argv[i + 1]);
+    else if (a == "--rounds") rounds = std::max(1, std::atoi(argv[i + 1]));
   }
   if (port.empty() || pid <= 0) {
-    std::fprintf(stderr, "usage: %s --port P --pid SERVER_PID [--clients 32] [--seconds 10]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s --port P --pid SERVER_PID [--clients 32] [--seconds 5] [--rounds 4]\n", argv[0]);
     return 2;
   }
   Reader reader(std::stoi(port));
   reader.start();
-  int stalled = -1;
+  std::vector<PhaseRecord> records;
+  int round_now = 0;
 
   auto phase = [&](const std::string& name, int n, bool with_stalled) {
-    reader.add(n);
-    if (with_stalled && stalled < 0) {
+    reader.set(n);
+    int stalled = -1;
+    if (with_stalled) {
       // Upgrades, then never reads: its tiny receive buffer and the server's send buffer fill.
       stalled = connectTo(std::stoi(port), 2048);
       sendAll(stalled, kUpgrade);
@@ -440,6 +492,7 @@ int main(int argc, char** argv) {
     r.idle = 100.0 * (machine1.idle - machine0.idle) / wall;
     const std::string m1 = get(port, "/metrics");
     reader.record(false);
+    if (stalled >= 0) ::close(stalled);
     r.load1 = loadAverage();
     const Samples s = reader.take();
     r.p50 = percentile(s.receipt, 0.5);
@@ -447,6 +500,7 @@ int main(int argc, char** argv) {
     r.k50 = percentile(s.kernel, 0.5);
     r.k99 = percentile(s.kernel, 0.99);
     const auto h0 = histogram(m0, "capstack_loop_jitter_seconds"), h1 = histogram(m1, "capstack_loop_jitter_seconds");
+    const auto w0 = histogram(m0, "capstack_loop_runqueue_wait_seconds"), w1 = histogram(m1, "capstack_loop_runqueue_wait_seconds");
     r.jitter_p50 = quantileDelta(h0, h1, 0.5);
     r.jitter_p99 = quantileDelta(h0, h1, 0.99);
     r.cpu = 100.0 * (cpu1 - cpu0) / wall;
@@ -458,17 +512,94 @@ int main(int argc, char** argv) {
                 r.name.c_str(), r.p50 * 1e3, r.p99 * 1e3, r.k50 * 1e3, r.k99 * 1e3, r.jitter_p50 * 1e6, r.jitter_p99 * 1e6,
                 r.cpu, r.bench_cpu, r.frames, r.dropped, r.load0, r.load1, r.steal, r.idle);
     // Where a frame's time goes, p50/p99 in µs from its tick's stamp (the server's histograms).
-    std::printf("%-24s   server p50/p99 us: publisher awake %s, encode %s, connection takes it %s, written %s | jitter %s\n", "",
+    std::printf("%-24s   server p50/p99 us: publisher awake %s, encode %s, connection takes it %s, written %s\n", "",
                 stage(m0, m1, "capstack_stream_wake_seconds").c_str(), stage(m0, m1, "capstack_publish_seconds").c_str(),
-                stage(m0, m1, "capstack_stream_dispatch_seconds").c_str(), stage(m0, m1, "capstack_stream_written_seconds").c_str(),
-                jitterTail(m0, m1).c_str());
-    std::printf("%-24s   threads: %s\n", "", threadReport(threads0, threads1, wall).c_str());
+                stage(m0, m1, "capstack_stream_dispatch_seconds").c_str(), stage(m0, m1, "capstack_stream_written_seconds").c_str());
+    const auto g0 = histogram(m0, "capstack_loop_spin_gap_seconds"), g1 = histogram(m1, "capstack_loop_spin_gap_seconds");
+    std::printf("%-24s   late ticks: %s | run-queue wait: %s | gap in the spin: %s\n", "", tail(h0, h1).c_str(), tail(w0, w1).c_str(),
+                tail(g0, g1).c_str());
+    std::printf("%-24s   threads: %s | server sessions %.0f | bench reads per frame %.2f, wake-ups per frame %.2f\n", "",
+                threadReport(threads0, threads1, wall).c_str(), counter(m1, "capstack_clients"),
+                static_cast<double>(s.reads) / std::max(1.0, r.frames), static_cast<double>(s.wakeups) / std::max(1.0, r.frames));
     std::fflush(stdout);
+
+    PhaseRecord rec;
+    rec.name = name;
+    rec.round = round_now;
+    rec.samples = s;
+    addDelta(rec.jitter, h0, h1);
+    addDelta(rec.run_queue, w0, w1);
+    rec.latency_p99 = r.p99;
+    rec.jitter_p99 = r.jitter_p99;
+    rec.cpu = r.cpu;
+    addDelta(rec.spin_gap, g0, g1);
+    records.push_back(std::move(rec));
   };
-  phase("idle (no clients)", 0, false);
+  const std::string many = std::to_string(clients) + " clients";
+  const std::string many_stalled = many + " + 1 stalled";
   phase("1 client", 1, false);
-  phase(std::to_string(clients) + " clients", clients, false);
-  phase(std::to_string(clients) + " clients + 1 stalled", clients, true);
-  if (stalled >= 0) ::close(stalled);
+  // Interleaved rounds: slow drifts of the machine (other VMs on the host) fall on every kind of
+  // phase alike instead of on whichever ran last.
+  for (int round = 1; round <= rounds; ++round) {
+    round_now = round;
+    std::printf("-- round %d of %d\n", round, rounds);
+    phase("idle (no clients)", 0, false);
+    phase(many, clients, false);
+    phase(many_stalled, clients, true);
+  }
+
+  // The idle phase is the control: a round counts as quiet when the server with no client met
+  // the jitter goal in it — the machine itself let a loop wake on time.
+  std::vector<bool> quiet(static_cast<std::size_t>(rounds) + 1, false);
+  for (const auto& rec : records)
+    if (rec.round > 0 && rec.name == "idle (no clients)") quiet[static_cast<std::size_t>(rec.round)] = rec.jitter_p99 < 200e-6;
+  const int quiet_rounds = static_cast<int>(std::count(quiet.begin() + 1, quiet.end(), true));
+
+  struct Pooled {
+    double latency_p50 = 0, latency_p99 = 0, jitter_p99 = 0;
+  };
+  auto pool = [&](const std::string& name, bool only_quiet, bool print) {
+    Samples all;
+    Hist jitter, run_queue, spin_gap;
+    std::vector<double> latency_p99, jitter_p99;
+    double cpu = 0;
+    int n = 0;
+    for (const auto& rec : records) {
+      if (rec.name != name || rec.round == 0 || (only_quiet && !quiet[static_cast<std::size_t>(rec.round)])) continue;
+      all.receipt.insert(all.receipt.end(), rec.samples.receipt.begin(), rec.samples.receipt.end());
+      for (const auto& [le, c] : rec.jitter) jitter[le] += c;
+      for (const auto& [le, c] : rec.run_queue) run_queue[le] += c;
+      for (const auto& [le, c] : rec.spin_gap) spin_gap[le] += c;
+      if (!rec.samples.receipt.empty()) latency_p99.push_back(rec.latency_p99);
+      jitter_p99.push_back(rec.jitter_p99);
+      cpu += rec.cpu;
+      ++n;
+    }
+    Pooled out{percentile(all.receipt, 0.5), percentile(all.receipt, 0.99), quantile(jitter, 0.99)};
+    if (print && n > 0)
+      std::printf("%-24s latency %6.3f / %6.3f ms (%s) | jitter %5.1f / %6.1f us (%s) | CPU server %.1f %%\n%-24s   late %s\n"
+                  "%-24s   run-queue wait %s\n%-24s   gap in the spin %s\n",
+                  name.c_str(), out.latency_p50 * 1e3, out.latency_p99 * 1e3, range(latency_p99, 1e3, 2).c_str(),
+                  quantile(jitter, 0.5) * 1e6, out.jitter_p99 * 1e6, range(jitter_p99, 1e6, 0).c_str(), cpu / n, "",
+                  tail({}, jitter).c_str(), "", tail({}, run_queue).c_str(), "", tail({}, spin_gap).c_str());
+    return out;
+  };
+  auto verdict = [&](bool only_quiet) {
+    const Pooled a = pool(many, only_quiet, false), b = pool(many_stalled, only_quiet, false);
+    auto met = [](bool ok) { return ok ? "met" : "NOT met"; };
+    std::printf("goals, %d clients: latency p99 < 2 ms %s (%.3f ms), jitter p99 < 200 us %s (%.0f us); with the stalled client: %s (%.3f ms), %s (%.0f us)\n",
+                clients, met(a.latency_p99 < 2e-3), a.latency_p99 * 1e3, met(a.jitter_p99 < 200e-6), a.jitter_p99 * 1e6,
+                met(b.latency_p99 < 2e-3), b.latency_p99 * 1e3, met(b.jitter_p99 < 200e-6), b.jitter_p99 * 1e6);
+  };
+  const std::vector<std::string> kinds{"idle (no clients)", many, many_stalled};
+  std::printf("\n== all %d rounds of %.0f s per phase, pooled: p50 / p99 (each round's p99 min-max)\n", rounds, seconds);
+  for (const auto& k : kinds) pool(k, false, true);
+  verdict(false);
+  std::printf("\n== the %d of %d rounds whose idle phase met the jitter goal (the machine let an idle loop wake on time)\n",
+              quiet_rounds, rounds);
+  if (quiet_rounds > 0) {
+    for (const auto& k : kinds) pool(k, true, true);
+    verdict(true);
+  }
   return 0;
 }

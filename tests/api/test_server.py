@@ -220,6 +220,13 @@ class HttpTest(ServerTest):
                      "capstack_state_frames_dropped_total", "capstack_commands_accepted_total",
                      "capstack_commands_rejected_total"]:
             self.assertIn(name, text)
+        # The loop's wake-up diagnostics observe every tick (the scrape is not atomic: a tick or two apart).
+        values = {line.split()[0]: float(line.split()[1]) for line in text.splitlines() if line and not line.startswith("#")}
+        ticks = values["capstack_ticks_total"]
+        self.assertGreater(ticks, 0)
+        for name in ["capstack_loop_jitter_seconds_count", "capstack_loop_runqueue_wait_seconds_count",
+                     "capstack_loop_spin_gap_seconds_count"]:
+            self.assertLessEqual(abs(values[name] - ticks), 3, name)
 
     def test_static_files_and_traversal(self):
         status, ctype, body = self.server.get("/")

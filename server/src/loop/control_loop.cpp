@@ -8,6 +8,7 @@
 #include "capstack/tasks/frame_task.hpp"
 #include "capstack/tasks/gaze_task.hpp"
 #include "capstack/tasks/multi_point_task.hpp"
+#include "loop/run_queue_wait.hpp"
 #include "loop/thread_affinity.hpp"
 #include "state/unix_time.hpp"
 
@@ -130,18 +131,27 @@ void ControlLoop::configureThread() {
   }
 }
 
-void ControlLoop::waitUntil(Clock::time_point deadline) {
+// Returns the longest step of the clock between two reads while spinning: the spin takes no
+// lock and makes no system call, so a step much longer than a read means the thread was not
+// running — preempted by another thread (then it also waited on a run queue) or, in a VM, its
+// virtual CPU not run by the host.
+ControlLoop::Clock::duration ControlLoop::waitUntil(Clock::time_point deadline) {
   const auto spin = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.spin_seconds));
+  Clock::duration longest{0};
   if (spin.count() > 0) {
     std::this_thread::sleep_until(deadline - spin);
-    while (Clock::now() < deadline) {
+    for (auto last = Clock::now(); last < deadline;) {
 #if defined(__x86_64__) || defined(__i386__)
       __builtin_ia32_pause();
 #endif
+      const auto now = Clock::now();
+      longest = std::max(longest, now - last);
+      last = now;
     }
   } else {
     std::this_thread::sleep_until(deadline);
   }
+  return longest;
 }
 
 void ControlLoop::stop() {
@@ -285,10 +295,12 @@ void ControlLoop::run() {
   auto next_frame = deadline;
   auto rate_window = deadline;
   std::uint64_t rate_ticks = 0;
+  RunQueueWait run_queue;
   while (!stop_.load(std::memory_order_relaxed)) {
     const auto woke = Clock::now();
     const double jitter = toSeconds(woke - deadline);
     metrics_.jitter_seconds.observe(jitter);
+    if (const double waited = run_queue.sinceMark(); waited >= 0.0) metrics_.runqueue_wait_seconds.observe(waited);
 
     applyCommands(woke);
     checkLease(woke);
@@ -339,7 +351,8 @@ void ControlLoop::run() {
       // Far behind (e.g. the process was stopped): skip the missed ticks instead of racing.
       if (end - deadline > 4 * period) deadline = end;
     }
-    waitUntil(deadline);
+    run_queue.mark();
+    metrics_.spin_gap_seconds.observe(toSeconds(waitUntil(deadline)));
   }
   running_ = false;
 }

@@ -115,7 +115,7 @@ class ControlLoop {
 
   void run();
   void configureThread();
-  void waitUntil(Clock::time_point deadline);
+  Clock::duration waitUntil(Clock::time_point deadline);
   void applyCommands(Clock::time_point now);
   void apply(std::uint64_t session, const protocol::Message& m, Clock::time_point now);
   nlohmann::json execute(std::uint64_t session, const protocol::Command& c, Clock::time_point now);

@@ -53,6 +53,7 @@ constexpr std::array<double, 16> kDetectionBounds{1e-3, 2e-3, 3e-3, 5e-3, 7.5e-3
 
 Metrics::Metrics()
     : tick_seconds(kTimeBounds), solve_seconds(kTimeBounds), publish_seconds(kTimeBounds), jitter_seconds(kJitterBounds),
+      runqueue_wait_seconds(kJitterBounds), spin_gap_seconds(kJitterBounds),
       stream_wake_seconds(kStreamBounds), stream_dispatch_seconds(kStreamBounds), stream_written_seconds(kStreamBounds),
       detection_seconds(kDetectionBounds) {}
 
@@ -71,6 +72,10 @@ std::string Metrics::render() const {
   tick_seconds.render(out, "capstack_tick_seconds", "Controller tick duration.");
   solve_seconds.render(out, "capstack_solve_seconds", "Hierarchical QP solve duration.");
   jitter_seconds.render(out, "capstack_loop_jitter_seconds", "How late the control loop woke up for a tick.");
+  runqueue_wait_seconds.render(out, "capstack_loop_runqueue_wait_seconds",
+                               "Per tick, how long the control thread waited on a run queue between sleeping and running.");
+  spin_gap_seconds.render(out, "capstack_loop_spin_gap_seconds",
+                          "Per tick, the longest time the control thread did not run while spinning before its deadline.");
   publish_seconds.render(out, "capstack_publish_seconds", "Serialising one state frame.");
   stream_wake_seconds.render(out, "capstack_stream_wake_seconds", "From a state frame's tick to the publisher thread awake.");
   stream_dispatch_seconds.render(out, "capstack_stream_dispatch_seconds",

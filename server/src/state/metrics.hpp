@@ -39,6 +39,12 @@ struct Metrics {
   Metrics();
   TimeHistogram tick_seconds, solve_seconds, publish_seconds;
   JitterHistogram jitter_seconds;
+  // Per tick, how long the loop waited on a run queue between going to sleep and running again
+  // (same buckets as the jitter): lateness beyond it was not another thread's doing.
+  JitterHistogram runqueue_wait_seconds;
+  // Per tick, the longest step of the clock while the loop spun before its deadline (--spin-us):
+  // time the thread did not run although it never gave up its CPU.
+  JitterHistogram spin_gap_seconds;
   // Each state frame from its tick's stamp (the end of the tick) to: the publisher thread awake
   // (once per frame), a session's strand running its hand-over (per session), the session's
   // write of it completed (per session; the kernel has the bytes).
