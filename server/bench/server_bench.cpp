@@ -548,24 +548,17 @@ int main(int argc, char** argv) {
     phase(many_stalled, clients, true);
   }
 
-  // The idle phase is the control: a round counts as quiet when the server with no client met
-  // the jitter goal in it — the machine itself let a loop wake on time.
-  std::vector<bool> quiet(static_cast<std::size_t>(rounds) + 1, false);
-  for (const auto& rec : records)
-    if (rec.round > 0 && rec.name == "idle (no clients)") quiet[static_cast<std::size_t>(rec.round)] = rec.jitter_p99 < 200e-6;
-  const int quiet_rounds = static_cast<int>(std::count(quiet.begin() + 1, quiet.end(), true));
-
   struct Pooled {
     double latency_p50 = 0, latency_p99 = 0, jitter_p99 = 0;
   };
-  auto pool = [&](const std::string& name, bool only_quiet, bool print) {
+  auto pool = [&](const std::string& name, bool print) {
     Samples all;
     Hist jitter, run_queue, spin_gap;
     std::vector<double> latency_p99, jitter_p99;
     double cpu = 0;
     int n = 0;
     for (const auto& rec : records) {
-      if (rec.name != name || rec.round == 0 || (only_quiet && !quiet[static_cast<std::size_t>(rec.round)])) continue;
+      if (rec.name != name || rec.round == 0) continue;
       all.receipt.insert(all.receipt.end(), rec.samples.receipt.begin(), rec.samples.receipt.end());
       for (const auto& [le, c] : rec.jitter) jitter[le] += c;
       for (const auto& [le, c] : rec.run_queue) run_queue[le] += c;
@@ -584,8 +577,8 @@ int main(int argc, char** argv) {
                   tail({}, jitter).c_str(), "", tail({}, run_queue).c_str(), "", tail({}, spin_gap).c_str());
     return out;
   };
-  auto verdict = [&](bool only_quiet) {
-    const Pooled a = pool(many, only_quiet, false), b = pool(many_stalled, only_quiet, false);
+  auto verdict = [&] {
+    const Pooled a = pool(many, false), b = pool(many_stalled, false);
     auto met = [](bool ok) { return ok ? "met" : "NOT met"; };
     std::printf("goals, %d clients: latency p99 < 2 ms %s (%.3f ms), jitter p99 < 200 us %s (%.0f us); with the stalled client: %s (%.3f ms), %s (%.0f us)\n",
                 clients, met(a.latency_p99 < 2e-3), a.latency_p99 * 1e3, met(a.jitter_p99 < 200e-6), a.jitter_p99 * 1e6,
@@ -593,13 +586,27 @@ int main(int argc, char** argv) {
   };
   const std::vector<std::string> kinds{"idle (no clients)", many, many_stalled};
   std::printf("\n== all %d rounds of %.0f s per phase, pooled: p50 / p99 (each round's p99 min-max)\n", rounds, seconds);
-  for (const auto& k : kinds) pool(k, false, true);
-  verdict(false);
-  std::printf("\n== the %d of %d rounds whose idle phase met the jitter goal (the machine let an idle loop wake on time)\n",
-              quiet_rounds, rounds);
-  if (quiet_rounds > 0) {
-    for (const auto& k : kinds) pool(k, true, true);
-    verdict(true);
+  for (const auto& k : kinds) pool(k, true);
+  verdict();
+  // Round by round: did both goals hold, and was the phase with the stalled client the worse of
+  // the two? Without an effect of the stalled client it is worse in about half the rounds.
+  int met_many = 0, met_stalled = 0, worse_latency = 0, worse_jitter = 0, paired = 0;
+  for (int round = 1; round <= rounds; ++round) {
+    const PhaseRecord *a = nullptr, *b = nullptr;
+    for (const auto& rec : records) {
+      if (rec.round != round) continue;
+      if (rec.name == many) a = &rec;
+      if (rec.name == many_stalled) b = &rec;
+    }
+    if (!a || !b) continue;
+    ++paired;
+    met_many += a->latency_p99 < 2e-3 && a->jitter_p99 < 200e-6;
+    met_stalled += b->latency_p99 < 2e-3 && b->jitter_p99 < 200e-6;
+    worse_latency += b->latency_p99 > a->latency_p99;
+    worse_jitter += b->jitter_p99 > a->jitter_p99;
   }
+  std::printf("rounds meeting both goals: %d of %d with %d clients, %d of %d with the stalled client added; the stalled client's"
+              " phase had the higher latency p99 in %d and the higher jitter p99 in %d of %d rounds\n",
+              met_many, paired, clients, met_stalled, paired, worse_latency, worse_jitter, paired);
   return 0;
 }

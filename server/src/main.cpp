@@ -145,6 +145,12 @@ int main(int argc, char** argv) {
     Hub hub(loop, metrics, options);
     hub.setMarkers(markers.get());
     net::io_context ioc(options.io_threads);
+    // Declared after the io_context: stops the publisher (which posts to the sessions' strands)
+    // before the context goes, also when startup fails after the publisher has started.
+    struct PublisherGuard {
+      Hub& hub;
+      ~PublisherGuard() { hub.stopPublisher(); }
+    } publisher_guard{hub};
     const auto address = net::ip::make_address(options.bind);
     auto listener = std::make_shared<Listener>(ioc, net::ip::tcp::endpoint(address, options.port), hub);
     const auto endpoint = listener->endpoint();
