@@ -300,7 +300,6 @@ void ControlLoop::run() {
     const auto woke = Clock::now();
     const double jitter = toSeconds(woke - deadline);
     metrics_.jitter_seconds.observe(jitter);
-    if (const double waited = run_queue.sinceMark(); waited >= 0.0) metrics_.runqueue_wait_seconds.observe(waited);
 
     applyCommands(woke);
     checkLease(woke);
@@ -335,6 +334,9 @@ void ControlLoop::run() {
       wake = wake || !outbox_.empty();
     }
     if (wake) poke();
+    // Read after the tick's work so that the system call does not delay it: the wait counted
+    // then also covers the tick itself, which is rarely preempted.
+    if (const double waited = run_queue.sinceMark(); waited >= 0.0) metrics_.runqueue_wait_seconds.observe(waited);
 
     ++rate_ticks;
     if (woke - rate_window >= std::chrono::seconds(1)) {

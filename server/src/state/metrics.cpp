@@ -73,7 +73,7 @@ std::string Metrics::render() const {
   solve_seconds.render(out, "capstack_solve_seconds", "Hierarchical QP solve duration.");
   jitter_seconds.render(out, "capstack_loop_jitter_seconds", "How late the control loop woke up for a tick.");
   runqueue_wait_seconds.render(out, "capstack_loop_runqueue_wait_seconds",
-                               "Per tick, how long the control thread waited on a run queue between sleeping and running.");
+                               "Per tick, how long the control thread waited on a run queue from going to sleep to the end of the tick.");
   spin_gap_seconds.render(out, "capstack_loop_spin_gap_seconds",
                           "Per tick, the longest time the control thread did not run while spinning before its deadline.");
   publish_seconds.render(out, "capstack_publish_seconds", "Serialising one state frame.");

@@ -39,7 +39,7 @@ struct Metrics {
   Metrics();
   TimeHistogram tick_seconds, solve_seconds, publish_seconds;
   JitterHistogram jitter_seconds;
-  // Per tick, how long the loop waited on a run queue between going to sleep and running again
+  // Per tick, how long the loop waited on a run queue from going to sleep to the end of the tick
   // (same buckets as the jitter): lateness beyond it was not another thread's doing.
   JitterHistogram runqueue_wait_seconds;
   // Per tick, the longest step of the clock while the loop spun before its deadline (--spin-us):
