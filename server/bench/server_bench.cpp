@@ -26,6 +26,7 @@
 #include <sys/epoll.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
+#include <sys/syscall.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -369,6 +370,25 @@ class Reader {
   std::thread thread_;
 };
 
+// The cost of entering the kernel, timed every 50 ms while a phase runs: 200 getppid() system
+// calls, the cheapest there is. On the development VM (PVM) every system call passes through the
+// hypervisor; the runs whose network path slowed down all at once were runs in which this cost
+// rose several-fold, while plain arithmetic did not slow down.
+std::vector<double> syscallCostFor(double seconds) {
+  std::vector<double> out;
+  const auto end = std::chrono::steady_clock::now() +
+                   std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(seconds));
+  auto next = std::chrono::steady_clock::now();
+  while (next < end) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < 200; ++i) syscall(SYS_getppid);
+    out.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 200);
+    next += std::chrono::milliseconds(50);
+    std::this_thread::sleep_until(std::min(next, end));
+  }
+  return out;
+}
+
 struct Result {
   std::string name;
   double p50 = 0, p99 = 0, k50 = 0, k99 = 0, jitter_p50 = 0, jitter_p99 = 0, cpu = 0, bench_cpu = 0, frames = 0, dropped = 0;
@@ -483,7 +503,7 @@ int main(int argc, char** argv) {
     const double cpu0 = cpuSeconds(pid), self0 = selfCpuSeconds();
     const auto threads0 = threadStats(pid);
     const auto t0 = std::chrono::steady_clock::now();
-    std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+    const std::vector<double> syscall_cost = syscallCostFor(seconds);
     const double cpu1 = cpuSeconds(pid), self1 = selfCpuSeconds();
     const auto threads1 = threadStats(pid);
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -516,8 +536,9 @@ int main(int argc, char** argv) {
                 stage(m0, m1, "capstack_stream_wake_seconds").c_str(), stage(m0, m1, "capstack_publish_seconds").c_str(),
                 stage(m0, m1, "capstack_stream_dispatch_seconds").c_str(), stage(m0, m1, "capstack_stream_written_seconds").c_str());
     const auto g0 = histogram(m0, "capstack_loop_spin_gap_seconds"), g1 = histogram(m1, "capstack_loop_spin_gap_seconds");
-    std::printf("%-24s   late ticks: %s | run-queue wait: %s | gap in the spin: %s\n", "", tail(h0, h1).c_str(), tail(w0, w1).c_str(),
-                tail(g0, g1).c_str());
+    std::printf("%-24s   late ticks: %s | run-queue wait: %s | gap in the spin: %s | system call p50/p90 %.2f/%.2f us\n", "",
+                tail(h0, h1).c_str(), tail(w0, w1).c_str(), tail(g0, g1).c_str(), percentile(syscall_cost, 0.5) * 1e6,
+                percentile(syscall_cost, 0.9) * 1e6);
     std::printf("%-24s   threads: %s | server sessions %.0f | bench reads per frame %.2f, wake-ups per frame %.2f\n", "",
                 threadReport(threads0, threads1, wall).c_str(), counter(m1, "capstack_clients"),
                 static_cast<double>(s.reads) / std::max(1.0, r.frames), static_cast<double>(s.wakeups) / std::max(1.0, r.frames));
