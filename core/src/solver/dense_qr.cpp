@@ -207,21 +207,33 @@ CAPSTACK_INLINE Index qrK(double* A, Index lda, Index m, Index k, Index carried,
   if (pivot) {
     for (Index c = 0; c < k; ++c) exact[c] = norms[c] = dotK<V>(A + c * lda, A + c * lda, m);
   }
+  // The pivot of the next step: the first column of largest remaining norm (found while the
+  // norms are downdated).
+  Index p = 0;
+  double best = -1.0;
+  if (pivot) {
+    for (Index c = 0; c < k; ++c) {
+      if (norms[c] > best) {
+        best = norms[c];
+        p = c;
+      }
+    }
+  }
   Index rank = 0;
   for (Index j = 0; j < steps; ++j) {
     const Index len = m - j;
     if (pivot) {
-      Index p = j;
-      double best = -1.0;
-      for (Index c = j; c < k; ++c) {
-        if (norms[c] > best) {
-          best = norms[c];
-          p = c;
-        }
-      }
       if (best <= tol2) break;
       if (p != j) {
-        std::swap_ranges(A + j * lda, A + j * lda + m, A + p * lda);
+        double* a = A + j * lda;
+        double* b = A + p * lda;
+        Index i = 0;
+        for (; i + 4 <= m; i += 4) {
+          const V t0 = ld<V>(a + i);
+          store(a + i, ld<V>(b + i));
+          store(b + i, t0);
+        }
+        for (; i < m; ++i) std::swap(a[i], b[i]);
         std::swap(perm[j], perm[p]);
         std::swap(norms[j], norms[p]);
         std::swap(exact[j], exact[p]);
@@ -249,10 +261,17 @@ CAPSTACK_INLINE Index qrK(double* A, Index lda, Index m, Index k, Index carried,
     }
     for (Index c = c0; c < kt; ++c) reflectK<V>(x, t, A + c * lda + j, len);
     if (pivot) {
+      best = -1.0;
+      p = j + 1;
       for (Index c = j + 1; c < k; ++c) {
         const double* y = A + c * lda + j;
-        norms[c] -= y[0] * y[0];
-        if (norms[c] <= 1e-4 * exact[c]) exact[c] = norms[c] = dotK<V>(y + 1, y + 1, len - 1);
+        double nc = norms[c] - y[0] * y[0];
+        if (nc <= 1e-4 * exact[c]) exact[c] = nc = dotK<V>(y + 1, y + 1, len - 1);
+        norms[c] = nc;
+        if (nc > best) {
+          best = nc;
+          p = c;
+        }
       }
     }
     rank = j + 1;
@@ -290,51 +309,78 @@ CAPSTACK_INLINE void applyQK(const double* QR, Index ld, Index m, const double* 
 }
 
 template <class V>
-CAPSTACK_INLINE void multiplyTransposedK(const double* M, Index ld, Index rows, Index cols, const double* c,
-                                         double* out) {
-  for (Index j = 0; j < cols; ++j) out[j] = dotK<V>(M + j * ld, c, rows);
-}
-
-template <class V>
 CAPSTACK_INLINE void multiplyK(const double* M, Index ld, Index rows, Index cols, const double* q, double* out) {
   std::fill(out, out + rows, 0.0);
   for (Index j = 0; j < cols; ++j) axpyK<V>(out, q[j], M + j * ld, rows);
 }
 
-// Four rows at a time: y is loaded once per chunk and the four sums are independent.
+// Four dot products a_r·y of length n ≥ 4: y is loaded once per chunk, the four sums are
+// independent, and a length that is not a multiple of four ends with one overlapping masked chunk.
+template <class V>
+CAPSTACK_INLINE void dot4K(const double* a0, const double* a1, const double* a2, const double* a3, const double* y,
+                           Index n, double* out) {
+  V s0 = zero<V>();
+  V s1 = s0, s2 = s0, s3 = s0;
+  Index i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const V yv = ld<V>(y + i);
+    s0 += ld<V>(a0 + i) * yv;
+    s1 += ld<V>(a1 + i) * yv;
+    s2 += ld<V>(a2 + i) * yv;
+    s3 += ld<V>(a3 + i) * yv;
+  }
+  if (i < n) {
+    const Index o = n - 4;
+    const V yt = ld<V>(y + o) * ld<V>(kTailMask[n - i]);
+    s0 += ld<V>(a0 + o) * yt;
+    s1 += ld<V>(a1 + o) * yt;
+    s2 += ld<V>(a2 + o) * yt;
+    s3 += ld<V>(a3 + o) * yt;
+  }
+  hsum4(s0, s1, s2, s3, out);
+}
+
+// Four rows at a time (dot4K); rows shorter than four one by one.
 template <class V>
 CAPSTACK_INLINE void dotRowsK(const double* const* rows, Index count, const double* y, Index n, double* out) {
+  Index r = 0;
+  if (n >= 4)
+    for (; r + 4 <= count; r += 4) dot4K<V>(rows[r], rows[r + 1], rows[r + 2], rows[r + 3], y, n, out + r);
+  for (; r < count; ++r) out[r] = dotK<V>(rows[r], y, n);
+}
+
+// out = Mᵀ c: the columns of M are contiguous, four per pass as in dotRowsK.
+template <class V>
+CAPSTACK_INLINE void multiplyTransposedK(const double* M, Index ld, Index rows, Index cols, const double* c,
+                                         double* out) {
+  Index j = 0;
+  if (rows >= 4)
+    for (; j + 4 <= cols; j += 4) {
+      const double* a = M + j * ld;
+      dot4K<V>(a, a + ld, a + 2 * ld, a + 3 * ld, c, rows, out + j);
+    }
+  for (; j < cols; ++j) out[j] = dotK<V>(M + j * ld, c, rows);
+}
+
+// out = Σ c[r]·rows[r], four rows per pass (out loaded and stored once per chunk).
+template <class V>
+CAPSTACK_INLINE void combineRowsK(const double* const* rows, const double* c, Index count, Index n, double* out) {
+  std::fill(out, out + n, 0.0);
   Index r = 0;
   for (; r + 4 <= count; r += 4) {
     const double* a0 = rows[r];
     const double* a1 = rows[r + 1];
     const double* a2 = rows[r + 2];
     const double* a3 = rows[r + 3];
-    V s0 = zero<V>();
-    V s1 = s0, s2 = s0, s3 = s0;
+    const double c0 = c[r], c1 = c[r + 1], c2 = c[r + 2], c3 = c[r + 3];
+    const V b0 = splat<V>(c0), b1 = splat<V>(c1), b2 = splat<V>(c2), b3 = splat<V>(c3);
     Index i = 0;
-    for (; i + 4 <= n; i += 4) {
-      const V yv = ld<V>(y + i);
-      s0 += ld<V>(a0 + i) * yv;
-      s1 += ld<V>(a1 + i) * yv;
-      s2 += ld<V>(a2 + i) * yv;
-      s3 += ld<V>(a3 + i) * yv;
-    }
-    double d[4];
-    hsum4(s0, s1, s2, s3, d);
-    double t0 = d[0], t1 = d[1], t2 = d[2], t3 = d[3];
-    for (; i < n; ++i) {
-      t0 += a0[i] * y[i];
-      t1 += a1[i] * y[i];
-      t2 += a2[i] * y[i];
-      t3 += a3[i] * y[i];
-    }
-    out[r] = t0;
-    out[r + 1] = t1;
-    out[r + 2] = t2;
-    out[r + 3] = t3;
+    for (; i + 4 <= n; i += 4)
+      store(out + i, ld<V>(out + i) + b0 * ld<V>(a0 + i) + b1 * ld<V>(a1 + i) + b2 * ld<V>(a2 + i) +
+                         b3 * ld<V>(a3 + i));
+    for (; i < n; ++i) out[i] += c0 * a0[i] + c1 * a1[i] + c2 * a2[i] + c3 * a3[i];
   }
-  for (; r < count; ++r) out[r] = dotK<V>(rows[r], y, n);
+  for (; r < count; ++r) axpyK<V>(out, c[r], rows[r], n);
 }
 
 template <class V>
@@ -349,6 +395,7 @@ struct Kernels {
   void (*multiplyTransposed)(const double*, Index, Index, Index, const double*, double*);
   void (*multiply)(const double*, Index, Index, Index, const double*, double*);
   void (*dotRows)(const double* const*, Index, const double*, Index, double*);
+  void (*combineRows)(const double* const*, const double*, Index, Index, double*);
   void (*squaredNorms)(const double* const*, Index, Index, double*);
 };
 
@@ -376,10 +423,13 @@ struct Kernels {
   ATTR void dotRows(const double* const* rows, Index count, const double* y, Index n, double* out) {         \
     dotRowsK<VT>(rows, count, y, n, out);                                                                        \
   }                                                                                                          \
+  ATTR void combineRows(const double* const* rows, const double* c, Index count, Index n, double* out) {     \
+    combineRowsK<VT>(rows, c, count, n, out);                                                                    \
+  }                                                                                                          \
   ATTR void squaredNorms(const double* const* rows, Index count, Index n, double* out) {                     \
     squaredNormsK<VT>(rows, count, n, out);                                                                      \
   }                                                                                                          \
-  constexpr Kernels kSet{qr, applyQt, applyQ, multiplyTransposed, multiply, dotRows, squaredNorms};          \
+  constexpr Kernels kSet{qr, applyQt, applyQ, multiplyTransposed, multiply, dotRows, combineRows, squaredNorms}; \
   }
 
 CAPSTACK_KERNEL_SET(baseline, , V4p)
@@ -470,6 +520,10 @@ void multiply(const Eigen::Ref<const Eigen::MatrixXd>& M, const double* q, doubl
 
 void dotRows(const double* const* rows, Index count, const double* y, Index n, double* out) {
   if (count > 0) K().dotRows(rows, count, y, n, out);
+}
+
+void combineRows(const double* const* rows, const double* c, Index count, Index n, double* out) {
+  K().combineRows(rows, c, count, n, out);
 }
 
 void squaredNorms(const double* const* rows, Index count, Index n, double* out) {

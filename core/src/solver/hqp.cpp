@@ -125,7 +125,12 @@ struct HqpSolver::Impl {
   // Iterates and EQP workspace.
   VectorXd x, xhat, p, qp, q, g, tmp, rhs_b, v, zx, soft_res;
   MatrixXd G, Y, B, Mhat, Ft;
-  bool mhat_ready = false;  // Mhat holds the reduced rows of the current soft list (same Z)
+  // Mhat holds the reduced rows of the current soft list (same Z). Filled on first use
+  // (ensureMhat): a level whose working set fixes every free direction and whose frozen rows
+  // are known to have full rank never needs them.
+  bool mhat_ready = false;
+  VectorXd gfull;                  // gradient of the level objective in x coordinates
+  std::vector<char> unit_seen;     // per variable: a frozen unit row covers it (freezeLevel)
   VectorXd tauG, normsG;
   Eigen::Matrix<Index, Eigen::Dynamic, 1> permG;
   std::vector<Index> w_tmp;
@@ -210,6 +215,8 @@ struct HqpSolver::Impl {
     Y.resize(n, n);
     B.resize(max_level_rows + n, n);
     Mhat.resize(n, std::max<Index>(max_level_rows, 1));
+    gfull.resize(n);
+    unit_seen.assign(static_cast<std::size_t>(n), 0);
     Ft.resize(std::max<Index>(max_level_rows, 1), n);
     tauG.resize(std::max<Index>(total, n));
     normsG.resize(2 * std::max<Index>(total, n));
@@ -329,6 +336,13 @@ struct HqpSolver::Impl {
     return rejected;
   }
 
+  // Reduced rows of the current soft list in Mhat (once per level: Z is fixed within a level).
+  void ensureMhat() {
+    if (mhat_ready) return;
+    for (std::size_t j = 0; j < soft.size(); ++j) reduce(soft[j], Mhat.col(static_cast<Index>(j)).head(r));
+    mhat_ready = true;
+  }
+
   // --- the equality-constrained sub-problem ---------------------------------------------------
   // From x (feasible), the minimiser xhat of the level objective with the working set w held
   // as equalities (and the frozen rows, through Z). Drops linearly dependent working rows.
@@ -340,6 +354,7 @@ struct HqpSolver::Impl {
     for (Index j = 0; j < mw; ++j) reduce(w[static_cast<std::size_t>(j)], G.col(j).head(r));
     Index ma = 0;
     if (mw < r) {
+      ensureMhat();
       for (std::size_t j = 0; j < soft.size(); ++j) {
         if (side[static_cast<std::size_t>(soft[j])] == kInside) continue;
         G.col(mw + ma).head(r) = Mhat.col(static_cast<Index>(j)).head(r);
@@ -386,6 +401,7 @@ struct HqpSolver::Impl {
         ++carried;
       } else {
         // The working set was dependent (rho < r ≤ mw): rotate here.
+        ensureMhat();
         t = Mhat.col(static_cast<Index>(j)).head(r);
         if (rho > 0) dense::applyQt(Gb, tauG.data(), rho, t);
       }
@@ -422,16 +438,28 @@ struct HqpSolver::Impl {
 
   // Lagrange multipliers of the working set at xhat: G λ = ∇f (reduced). Written into tmp.
   void multipliers(double mu) {
-    // ∇ of ½||w||² in reduced coordinates: Σ residual · reduced row over the active rows.
-    for (std::size_t j = 0; j < soft.size(); ++j) {
-      const Index gid = soft[j];
-      const auto sg = side[static_cast<std::size_t>(gid)];
-      soft_res[static_cast<Index>(j)] = sg == kInside ? 0.0 : cx[static_cast<std::size_t>(gid)] - bound(gid, sg);
+    // ∇ of ½||w||² over the active rows: Σ residual · row in x coordinates (unit rows scattered,
+    // the others in one batched pass), then reduced by Zᵀ. This needs no reduced rows (Mhat).
+    Index m = 0;
+    for (Index gid : soft) {
+      const auto ug = static_cast<std::size_t>(gid);
+      const auto sg = side[ug];
+      if (sg == kInside || unit[ug] >= 0) continue;
+      dot_ptr[static_cast<std::size_t>(m)] = coef[ug];
+      dot_val[static_cast<std::size_t>(m)] = cx[ug] - bound(gid, sg);
+      ++m;
     }
-    if (soft.empty()) {
-      g.head(r).setZero();
+    dense::combineRows(dot_ptr.data(), dot_val.data(), m, n, gfull.data());
+    for (Index gid : soft) {
+      const auto ug = static_cast<std::size_t>(gid);
+      const auto sg = side[ug];
+      if (sg == kInside || unit[ug] < 0) continue;
+      gfull[unit[ug]] += cx[ug] - bound(gid, sg);
+    }
+    if (z_identity) {
+      g.head(r) = gfull;
     } else {
-      dense::multiply(Mhat.topLeftCorner(r, static_cast<Index>(soft.size())), soft_res.data(), g.data());
+      dense::multiplyTransposed(Z.leftCols(r), gfull.data(), g.data());
     }
     if (mu > 0.0) {
       if (z_identity) {
@@ -493,7 +521,6 @@ struct HqpSolver::Impl {
     for (std::size_t j = 0; j < soft.size(); ++j) {
       const Index gid = soft[j];
       const auto ug = static_cast<std::size_t>(gid);
-      reduce(gid, Mhat.col(static_cast<Index>(j)).head(r));
       sscale = std::max(sscale, rnorm[ug]);
       const double c = cx[ug];
       std::int8_t sd = kInside;
@@ -509,7 +536,6 @@ struct HqpSolver::Impl {
       }
       side[ug] = sd;
     }
-    mhat_ready = true;
     // Working set: warm rows that are still hard, independent (checked by the QR), ≤ r of them.
     w.clear();
     if (warm) {
@@ -735,6 +761,30 @@ struct HqpSolver::Impl {
       return;
     }
     const auto f = static_cast<Index>(frozen_new.size());
+    if (f >= n) {
+      // Unit rows for every variable among the frozen rows (a posture level at the bottom of the
+      // stack): their span is all of R^n, so the reduced frozen rows contain Zᵀ, whose rows are
+      // orthonormal: full rank r, every direction frozen (the rank test below would say the same,
+      // its threshold is far below 1). No factorisation needed.
+      Index covered = 0;
+      for (Index gid : frozen_new) {
+        const Index u = unit[static_cast<std::size_t>(gid)];
+        if (u >= 0 && !unit_seen[static_cast<std::size_t>(u)]) {
+          unit_seen[static_cast<std::size_t>(u)] = 1;
+          ++covered;
+        }
+      }
+      for (Index gid : frozen_new) {
+        const Index u = unit[static_cast<std::size_t>(gid)];
+        if (u >= 0) unit_seen[static_cast<std::size_t>(u)] = 0;
+      }
+      if (covered == n) {
+        mhat_ready = false;
+        r = 0;
+        z_identity = false;
+        return;
+      }
+    }
     // G is free here; use it for the reduced frozen rows (r × f), taken from Mhat when the
     // level's solve left them there.
     for (Index j = 0; j < f; ++j) {

@@ -53,6 +53,9 @@ void multiply(const Eigen::Ref<const Eigen::MatrixXd>& M, const double* q, doubl
 // out[i] = rows[i]·y for count rows of length n (each row contiguous).
 void dotRows(const double* const* rows, Index count, const double* y, Index n, double* out);
 
+// out = Σ c[i]·rows[i] over count rows of length n (out has n entries; 0 when count = 0).
+void combineRows(const double* const* rows, const double* c, Index count, Index n, double* out);
+
 // out[i] = ||rows[i]||² for count rows of length n (NaN or +inf for non-finite entries).
 void squaredNorms(const double* const* rows, Index count, Index n, double* out);
 
