@@ -194,6 +194,67 @@ CAPSTACK_INLINE void reflect4K(const double* v, double t, double* y0, double* y1
   }
 }
 
+// The same for M (2 or 3) columns whose stride is ld: the tail of a block of columns that is
+// not a multiple of four.
+template <class V, int M>
+CAPSTACK_INLINE void reflectMK(const double* v, double t, double* y, Index stride, Index len) {
+  const double* v1 = v + 1;
+  const Index n = len - 1;
+  double a[M];
+  if (n < 4) {
+    for (int c = 0; c < M; ++c) {
+      double* yc = y + c * stride;
+      double d = 0.0;
+      for (Index i = 1; i <= n; ++i) d += v[i] * yc[i];
+      a[c] = t * (yc[0] + d);
+      yc[0] -= a[c];
+      for (Index i = 1; i <= n; ++i) yc[i] -= a[c] * v[i];
+    }
+    return;
+  }
+  V s[M];
+  for (int c = 0; c < M; ++c) s[c] = zero<V>();
+  Index i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const V vv = ld<V>(v1 + i);
+    for (int c = 0; c < M; ++c) s[c] += vv * ld<V>(y + c * stride + 1 + i);
+  }
+  const Index o = 1 + n - 4;
+  V vt = zero<V>();
+  if (i < n) {
+    vt = ld<V>(v1 + n - 4) * ld<V>(kTailMask[n - i]);
+    for (int c = 0; c < M; ++c) s[c] += vt * ld<V>(y + c * stride + o);
+  }
+  for (int c = 0; c < M; ++c) {
+    a[c] = t * (y[c * stride] + hsum(s[c]));
+    y[c * stride] -= a[c];
+  }
+  V b[M];
+  for (int c = 0; c < M; ++c) b[c] = splat<V>(a[c]);
+  for (i = 0; i + 4 <= n; i += 4) {
+    const V vv = ld<V>(v1 + i);
+    for (int c = 0; c < M; ++c) store(y + c * stride + 1 + i, ld<V>(y + c * stride + 1 + i) - b[c] * vv);
+  }
+  if (i < n)
+    for (int c = 0; c < M; ++c) store(y + c * stride + o, ld<V>(y + c * stride + o) - b[c] * vt);
+}
+
+// Reflector applied to cols columns of stride `stride` (four at a time, then the rest together).
+template <class V>
+CAPSTACK_INLINE void reflectColumnsK(const double* v, double t, double* y, Index stride, Index cols, Index len) {
+  Index c = 0;
+  for (; c + 4 <= cols; c += 4) {
+    double* yc = y + c * stride;
+    reflect4K<V>(v, t, yc, yc + stride, yc + 2 * stride, yc + 3 * stride, len);
+  }
+  switch (cols - c) {
+    case 3: reflectMK<V, 3>(v, t, y + c * stride, stride, len); break;
+    case 2: reflectMK<V, 2>(v, t, y + c * stride, stride, len); break;
+    case 1: reflectK<V>(v, t, y + c * stride, len); break;
+    default: break;
+  }
+}
+
 template <class V>
 CAPSTACK_INLINE Index qrK(double* A, Index lda, Index m, Index k, Index carried, double* tau, Index* perm,
                           double* norms, double tol, bool pivot) {
@@ -254,12 +315,7 @@ CAPSTACK_INLINE Index qrK(double* A, Index lda, Index m, Index k, Index carried,
       for (; i < len; ++i) x[i] /= d;
     }
     x[0] = beta;
-    Index c0 = j + 1;
-    for (; c0 + 4 <= kt; c0 += 4) {
-      double* y = A + c0 * lda + j;
-      reflect4K<V>(x, t, y, y + lda, y + 2 * lda, y + 3 * lda, len);
-    }
-    for (Index c = c0; c < kt; ++c) reflectK<V>(x, t, A + c * lda + j, len);
+    reflectColumnsK<V>(x, t, A + (j + 1) * lda + j, lda, kt - j - 1, len);
     if (pivot) {
       best = -1.0;
       p = j + 1;
@@ -291,20 +347,25 @@ CAPSTACK_INLINE void applyQtK(const double* QR, Index ld, Index m, const double*
 template <class V>
 CAPSTACK_INLINE void applyQK(const double* QR, Index ld, Index m, const double* tau, Index count, double* B,
                              Index ldb, Index cols) {
-  if (cols >= 4) {
-    // Reflector by reflector over blocks of four columns.
-    Index c0 = 0;
-    for (; c0 + 4 <= cols; c0 += 4) {
-      double* b = B + c0 * ldb;
-      for (Index j = count - 1; j >= 0; --j)
-        reflect4K<V>(QR + j * ld + j, tau[j], b + j, b + ldb + j, b + 2 * ldb + j, b + 3 * ldb + j, m - j);
-    }
-    B += c0 * ldb;
-    cols -= c0;
+  // Reflector by reflector over blocks of four columns, then the remaining two or three together.
+  Index c0 = 0;
+  for (; c0 + 4 <= cols; c0 += 4) {
+    double* b = B + c0 * ldb;
+    for (Index j = count - 1; j >= 0; --j)
+      reflect4K<V>(QR + j * ld + j, tau[j], b + j, b + ldb + j, b + 2 * ldb + j, b + 3 * ldb + j, m - j);
   }
-  for (Index c = 0; c < cols; ++c) {
-    double* b = B + c * ldb;
-    for (Index j = count - 1; j >= 0; --j) reflectK<V>(QR + j * ld + j, tau[j], b + j, m - j);
+  double* b = B + c0 * ldb;
+  switch (cols - c0) {
+    case 3:
+      for (Index j = count - 1; j >= 0; --j) reflectMK<V, 3>(QR + j * ld + j, tau[j], b + j, ldb, m - j);
+      break;
+    case 2:
+      for (Index j = count - 1; j >= 0; --j) reflectMK<V, 2>(QR + j * ld + j, tau[j], b + j, ldb, m - j);
+      break;
+    case 1:
+      for (Index j = count - 1; j >= 0; --j) reflectK<V>(QR + j * ld + j, tau[j], b + j, m - j);
+      break;
+    default: break;
   }
 }
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace capstack::solver {
 
@@ -260,22 +261,33 @@ struct HqpSolver::Impl {
     for (Index i = 0; i < m; ++i)
       out[static_cast<std::size_t>(dot_gid[static_cast<std::size_t>(i)])] = dot_val[static_cast<std::size_t>(i)];
   }
-  // Row in the reduced coordinates of Z: out(0..r) = Zᵀ c.
-  template <typename Out>
-  void reduce(Index gid, Out&& out) const {
+  // Row in the reduced coordinates of Z: out[0..r) = Zᵀ c.
+  void reduce(Index gid, double* out) const {
     const Index u = unit[static_cast<std::size_t>(gid)];
     if (z_identity) {
       if (u >= 0) {
-        out.setZero();
+        std::fill(out, out + n, 0.0);
         out[u] = 1.0;
       } else {
-        out = rowVec(gid);
+        std::memcpy(out, coef[static_cast<std::size_t>(gid)], static_cast<std::size_t>(n) * sizeof(double));
       }
     } else if (u >= 0) {
-      out = Z.row(u).head(r).transpose();
+      const double* zu = Z.data() + u;
+      const Index ld = Z.outerStride();
+      for (Index c = 0; c < r; ++c) out[c] = zu[c * ld];
     } else {
-      dense::multiplyTransposed(Z.leftCols(r), coef[static_cast<std::size_t>(gid)], out.data());
+      dense::multiplyTransposed(Z.leftCols(r), coef[static_cast<std::size_t>(gid)], out);
     }
+  }
+  // Reduced soft row j (position in the soft list) into out: from Mhat when Z is not the
+  // identity (reduced once per level), else copied directly.
+  void reducedSoft(std::size_t j, double* out) {
+    if (z_identity) {
+      reduce(soft[j], out);
+      return;
+    }
+    ensureMhat();
+    std::memcpy(out, Mhat.col(static_cast<Index>(j)).data(), static_cast<std::size_t>(r) * sizeof(double));
   }
   double feasTol(Index gid, double bound) const {
     return opt.feasibility_tolerance * std::max(1.0, rnorm[static_cast<std::size_t>(gid)]) *
@@ -339,7 +351,7 @@ struct HqpSolver::Impl {
   // Reduced rows of the current soft list in Mhat (once per level: Z is fixed within a level).
   void ensureMhat() {
     if (mhat_ready) return;
-    for (std::size_t j = 0; j < soft.size(); ++j) reduce(soft[j], Mhat.col(static_cast<Index>(j)).head(r));
+    for (std::size_t j = 0; j < soft.size(); ++j) reduce(soft[j], Mhat.col(static_cast<Index>(j)).data());
     mhat_ready = true;
   }
 
@@ -351,13 +363,19 @@ struct HqpSolver::Impl {
     // level's active rows follow as carried columns (rotated by Qᵀ in the same pass) unless the
     // working set can fix every free direction (then they are not needed, see below).
     const auto mw = static_cast<Index>(w.size());
-    for (Index j = 0; j < mw; ++j) reduce(w[static_cast<std::size_t>(j)], G.col(j).head(r));
+    for (Index j = 0; j < mw; ++j) reduce(w[static_cast<std::size_t>(j)], G.col(j).data());
+    // With few free directions left for many active rows (a task level under a large working
+    // set), the explicit nullspace basis N of the working set is cheaper than rotating every
+    // active row through the QR: the least-squares block A·N (the same matrix as the rotated
+    // rows' tails) is then formed by batched row products.
+    Index n_active = 0;
+    for (Index gid : soft) n_active += side[static_cast<std::size_t>(gid)] != kInside;
+    const bool explicit_null = opt.fast_paths && mu == 0.0 && mw > 0 && mw < r && 2 * (r - mw) < n_active;
     Index ma = 0;
-    if (mw < r) {
-      ensureMhat();
+    if (mw < r && !explicit_null) {
       for (std::size_t j = 0; j < soft.size(); ++j) {
         if (side[static_cast<std::size_t>(soft[j])] == kInside) continue;
-        G.col(mw + ma).head(r) = Mhat.col(static_cast<Index>(j)).head(r);
+        reducedSoft(j, G.col(mw + ma).data());
         ++ma;
       }
     }
@@ -387,6 +405,10 @@ struct HqpSolver::Impl {
     auto Gb = G.topLeftCorner(r, std::max<Index>(mw, 0));
     if (rho > 0) dense::solveUpperTransposed(Gb, rho, qp.head(rho));
     const Index s = r - rho;
+    if (explicit_null && s > 0) {
+      solveFreeExplicit(s, lsq_tol);
+      return;
+    }
     // Least squares over the free directions: active soft rows, then damping rows (none when
     // the working set fixes every direction: the rows need not be rotated then).
     Index mb = 0;
@@ -401,8 +423,7 @@ struct HqpSolver::Impl {
         ++carried;
       } else {
         // The working set was dependent (rho < r ≤ mw): rotate here.
-        ensureMhat();
-        t = Mhat.col(static_cast<Index>(j)).head(r);
+        reducedSoft(j, t.data());
         if (rho > 0) dense::applyQt(Gb, tauG.data(), rho, t);
       }
       B.row(mb).head(s) = t.segment(rho, s).transpose();
@@ -428,6 +449,52 @@ struct HqpSolver::Impl {
     q.head(rho) = qp.head(rho);
     q.segment(rho, s) = v.head(s);
     if (rho > 0) dense::applyQ(Gb, tauG.data(), rho, q.head(r));
+    if (z_identity) {
+      p = q;
+    } else {
+      dense::multiply(Z.leftCols(r), q.data(), p.data());
+    }
+    xhat = x + p;
+  }
+
+  // The free part of solveEqp through an explicit basis (undamped; rho working rows factored in
+  // G, qp holds s1): N = Q[:, rho..r) spans the working set's nullspace in reduced coordinates,
+  // the particular step is q0 = Q [s1; 0], and v minimises ||A N v − (b − c·x − A q0)|| over the
+  // active soft rows A (reduced). Then q = q0 + N v. Mathematically the same least-squares
+  // problem as with the rotated rows (Qᵀaᵀ = [a·Q1; Nᵀaᵀ]).
+  void solveFreeExplicit(Index s, double lsq_tol) {
+    auto Gb = G.topLeftCorner(r, rho);
+    auto N = Y.topLeftCorner(r, s);
+    N.setZero();
+    for (Index c = 0; c < s; ++c) N(rho + c, c) = 1.0;
+    dense::applyQColumns(Gb, tauG.data(), rho, N);
+    q.head(rho) = qp.head(rho);
+    q.segment(rho, s).setZero();
+    dense::applyQ(Gb, tauG.data(), rho, q.head(r));
+    Index mb = 0;
+    for (std::size_t j = 0; j < soft.size(); ++j) {
+      const Index gid = soft[j];
+      if (side[static_cast<std::size_t>(gid)] == kInside) continue;
+      if (z_identity) {
+        dot_ptr[static_cast<std::size_t>(mb)] = coef[static_cast<std::size_t>(gid)];
+      } else {
+        ensureMhat();
+        dot_ptr[static_cast<std::size_t>(mb)] = Mhat.col(static_cast<Index>(j)).data();
+      }
+      dot_gid[static_cast<std::size_t>(mb)] = gid;
+      ++mb;
+    }
+    for (Index c = 0; c < s; ++c) dense::dotRows(dot_ptr.data(), mb, N.col(c).data(), r, B.col(c).data());
+    dense::dotRows(dot_ptr.data(), mb, q.data(), r, soft_res.data());
+    for (Index i = 0; i < mb; ++i) {
+      const Index gid = dot_gid[static_cast<std::size_t>(i)];
+      const auto ug = static_cast<std::size_t>(gid);
+      rhs_b[i] = bound(gid, side[ug]) - cx[ug] - soft_res[i];
+    }
+    v.head(s).setZero();
+    if (mb > 0) dense::minNormLeastSquares(B.topLeftCorner(mb, s), rhs_b.head(mb), lsq_tol, lsq, v.head(s));
+    dense::multiply(N, v.data(), tmp.data());
+    q.head(r) += tmp.head(r);
     if (z_identity) {
       p = q;
     } else {
@@ -761,7 +828,7 @@ struct HqpSolver::Impl {
       return;
     }
     const auto f = static_cast<Index>(frozen_new.size());
-    if (f >= n) {
+    if (opt.fast_paths && f >= n) {
       // Unit rows for every variable among the frozen rows (a posture level at the bottom of the
       // stack): their span is all of R^n, so the reduced frozen rows contain Zᵀ, whose rows are
       // orthonormal: full rank r, every direction frozen (the rank test below would say the same,
@@ -789,9 +856,10 @@ struct HqpSolver::Impl {
     // level's solve left them there.
     for (Index j = 0; j < f; ++j) {
       if (mhat_ready) {
-        G.col(j).head(r) = Mhat.col(frozen_pos[static_cast<std::size_t>(j)]).head(r);
+        std::memcpy(G.col(j).data(), Mhat.col(frozen_pos[static_cast<std::size_t>(j)]).data(),
+                    static_cast<std::size_t>(r) * sizeof(double));
       } else {
-        reduce(frozen_new[static_cast<std::size_t>(j)], G.col(j).head(r));
+        reduce(frozen_new[static_cast<std::size_t>(j)], G.col(j).data());
       }
     }
     mhat_ready = false;

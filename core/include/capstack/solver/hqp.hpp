@@ -116,6 +116,11 @@ struct HqpOptions {
   double rank_tolerance = 1e-10;     // relative to the rows' scale
   double feasibility_tolerance = 1e-9;  // relative to max(1, |bound|)
   bool warm_start = true;
+  // Shortcuts that give the same solution up to rounding (docs/solver.md, "Fast paths"): an
+  // explicit nullspace basis for a level with few free directions and many active rows, and no
+  // rank factorisation when frozen unit rows cover every variable. false runs the general path
+  // everywhere (for tests).
+  bool fast_paths = true;
 };
 
 class HqpSolver {
