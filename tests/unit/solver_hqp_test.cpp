@@ -525,6 +525,95 @@ TEST(SolverHqp, WarmStartGivesColdAnswerWithFewerIterations) {
   EXPECT_EQ(sw.iterations, sc.iterations);
 }
 
+// The fast paths (HqpOptions::fast_paths: an explicit nullspace basis of the working set for a
+// level with few free directions and many active rows, no rank factorisation when frozen unit
+// rows cover every variable) must give the general path's answer. Both are run side by side,
+// warm-started, on the benchmark shape (which takes both shortcuts every tick once the posture
+// is given as unit rows) drifting with occasional large jumps, with both kernel sets; and on
+// the small random problems of the reference test, cold and warm, with and without a posture
+// level of unit rows at the bottom.
+static void expectSameSolutions(const HqpSolution& a, const HqpSolution& b, double tol, const char* what, int i) {
+  ASSERT_EQ(a.status, b.status) << what << " " << i;
+  EXPECT_LE((a.x - b.x).norm(), tol * (1.0 + b.x.norm())) << what << " " << i;
+  for (std::size_t k = 0; k < a.levels.size(); ++k)
+    EXPECT_NEAR(a.levels[k].residual_norm, b.levels[k].residual_norm, tol * (1.0 + b.levels[k].residual_norm))
+        << what << " " << i << " level " << k;
+}
+
+TEST(SolverHqp, FastPathsGiveTheGeneralPathsAnswer) {
+  for (const auto isa : {dense::activeKernels(), dense::KernelIsa::Baseline}) {
+    KernelsOf kernels(isa);
+    ASSERT_TRUE(kernels.available);
+    ControlLoopProblem cl;
+    HqpProblem unit(cl.n, std::vector<Index>{22, 30, 12, 22});
+    HqpSolver fast, general(HqpOptions{.fast_paths = false}), fast_cold(HqpOptions{.warm_start = false});
+    fast.reserve(unit);
+    general.reserve(unit);
+    fast_cold.reserve(unit);
+    HqpSolution sf = fast.makeSolution(), sg = general.makeSolution(), sc = fast_cold.makeSolution();
+    double worst = 0.0;
+    for (int tick = 0; tick < 300; ++tick) {
+      cl.drift(tick % 50 == 49 ? 0.05 : 0.002);
+      // The same problem with the posture as unit rows (addBound with l == u).
+      for (std::size_t k = 0; k < 3; ++k) unit.levels[k] = cl.prob.levels[k];
+      unit.levels[3].clear();
+      for (Index j = 0; j < cl.n; ++j) unit.levels[3].addBound(j, cl.b3[j], cl.b3[j]);
+      ASSERT_EQ(fast.solve(unit, sf), Status::Solved) << tick;
+      ASSERT_EQ(general.solve(unit, sg), Status::Solved) << tick;
+      ASSERT_EQ(fast_cold.solve(unit, sc), Status::Solved) << tick;
+      expectSameSolutions(sf, sg, 1e-8, "anchor, fast vs general, tick", tick);
+      expectSameSolutions(sc, sg, 1e-8, "anchor, fast cold vs general, tick", tick);
+      worst = std::max(worst, (sf.x - sg.x).norm());
+      // General posture rows (e_j added with addRow) take the factorised rank test.
+      HqpSolution sr = fast.makeSolution();
+      HqpSolver rows;
+      rows.reserve(cl.prob);
+      ASSERT_EQ(rows.solve(cl.prob, sr), Status::Solved) << tick;
+      expectSameSolutions(sr, sg, 1e-8, "anchor, posture as general rows, tick", tick);
+    }
+    std::printf("anchor shape, %s kernels: worst |x_fast - x_general| %.3g\n",
+                isa == dense::KernelIsa::Baseline ? "baseline" : "default", worst);
+  }
+
+  std::mt19937 rng(4242);
+  std::normal_distribution<double> N01(0.0, 1.0);
+  int checked = 0;
+  for (int c = 0; c < kCategories; ++c) {
+    for (int t = 0; t < kProblemsPerCategory / 4; ++t) {
+      const Generated g = randomProblem(rng, static_cast<Category>(c));
+      for (const bool posture : {false, true}) {
+        HqpProblem prob = toProblem(g);
+        if (posture) {
+          std::vector<Index> caps;
+          for (const auto& lv : prob.levels) caps.push_back(lv.capacity());
+          caps.push_back(g.n);
+          HqpProblem withPosture(g.n, caps);
+          for (std::size_t k = 0; k < prob.levels.size(); ++k) withPosture.levels[k] = prob.levels[k];
+          for (Index j = 0; j < g.n; ++j) {  // each variable pinned (l == u) at a random value
+            const double v = 0.3 * N01(rng);
+            withPosture.levels.back().addBound(j, v, v);
+          }
+          prob = std::move(withPosture);
+        }
+        for (const bool warm : {false, true}) {
+          HqpSolver fast(HqpOptions{.warm_start = warm}), general(HqpOptions{.warm_start = warm, .fast_paths = false});
+          fast.reserve(prob);
+          general.reserve(prob);
+          HqpSolution sf = fast.makeSolution(), sg = general.makeSolution();
+          // Twice: the second solve starts from the first one's working sets when warm.
+          for (int rep = 0; rep < 2; ++rep) {
+            ASSERT_EQ(fast.solve(prob, sf), Status::Solved) << "category " << c << " problem " << t;
+            ASSERT_EQ(general.solve(prob, sg), Status::Solved) << "category " << c << " problem " << t;
+            expectSameSolutions(sf, sg, 1e-7, "random problem", checked);
+          }
+        }
+        ++checked;
+      }
+    }
+  }
+  std::printf("random problems, fast vs general path: %d compared\n", checked);
+}
+
 TEST(SolverHqp, DampingBoundsTheSolutionNearSingularity) {
   // Two nearly parallel rows asking for contradictory-ish values: undamped x explodes.
   const Index n = 3;
