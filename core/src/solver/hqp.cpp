@@ -103,7 +103,11 @@ struct HqpSolver::Impl {
   // warm-started row is held at its bound, so the first step jumps there.
   std::vector<double> hold;
 
-  std::vector<Index> hard;         // global ids of hard rows
+  std::vector<Index> hard;         // global ids of hard rows (changed only through the helpers
+                                   // below, which keep the split lists for hardDots)
+  std::vector<Index> hard_unit;    // the unit rows among them
+  std::vector<const double*> hard_ptr;  // the general rows: coefficients and ids
+  std::vector<Index> hard_gid;
   std::vector<Index> soft;         // global ids of the current level's rows
   std::vector<Index> frozen_new;   // rows frozen by the level just solved
   std::vector<Index> frozen_pos;   // their positions in the soft list
@@ -137,7 +141,7 @@ struct HqpSolver::Impl {
   std::vector<Index> w_tmp;
   // Batched row products (rowDots): the dense rows' pointers, their ids and the results.
   std::vector<const double*> dot_ptr;
-  std::vector<Index> dot_gid, result_ids;
+  std::vector<Index> dot_gid;
   std::vector<double> dot_val;
   dense::LsqWorkspace lsq;
   Index rho = 0;  // rank of the current G
@@ -171,6 +175,12 @@ struct HqpSolver::Impl {
     hold.assign(T, 0.0);
     hard.clear();
     hard.reserve(T);
+    hard_unit.clear();
+    hard_unit.reserve(T);
+    hard_ptr.clear();
+    hard_ptr.reserve(T);
+    hard_gid.clear();
+    hard_gid.reserve(T);
     soft.clear();
     soft.reserve(static_cast<std::size_t>(max_level_rows));
     frozen_new.clear();
@@ -184,8 +194,6 @@ struct HqpSolver::Impl {
     dot_ptr.assign(T, nullptr);
     dot_gid.assign(T, 0);
     dot_val.assign(T, 0.0);
-    result_ids.clear();
-    result_ids.reserve(T);
     warm_side.assign(L + 1, {});
     warm_w.assign(L + 1, {});
     warm_w_side.assign(L + 1, {});
@@ -261,6 +269,35 @@ struct HqpSolver::Impl {
     for (Index i = 0; i < m; ++i)
       out[static_cast<std::size_t>(dot_gid[static_cast<std::size_t>(i)])] = dot_val[static_cast<std::size_t>(i)];
   }
+  void hardClear() {
+    hard.clear();
+    hard_unit.clear();
+    hard_ptr.clear();
+    hard_gid.clear();
+  }
+  void hardPush(Index gid) {
+    hard.push_back(gid);
+    const auto ug = static_cast<std::size_t>(gid);
+    if (unit[ug] >= 0) {
+      hard_unit.push_back(gid);
+    } else {
+      hard_ptr.push_back(coef[ug]);
+      hard_gid.push_back(gid);
+    }
+  }
+  void hardTruncate(std::size_t size) {
+    std::swap(hard, w_tmp);  // w_tmp is free here (reserved to the same size: no allocation)
+    hardClear();
+    for (std::size_t i = 0; i < size; ++i) hardPush(w_tmp[i]);
+  }
+  // out[gid] = c_gid·y for every hard row (rowDots with the split kept up to date).
+  void hardDots(const VectorXd& y, std::vector<double>& out) {
+    for (Index gid : hard_unit) out[static_cast<std::size_t>(gid)] = y[unit[static_cast<std::size_t>(gid)]];
+    const auto m = static_cast<Index>(hard_ptr.size());
+    dense::dotRows(hard_ptr.data(), m, y.data(), n, dot_val.data());
+    for (Index i = 0; i < m; ++i)
+      out[static_cast<std::size_t>(hard_gid[static_cast<std::size_t>(i)])] = dot_val[static_cast<std::size_t>(i)];
+  }
   // Row in the reduced coordinates of Z: out[0..r) = Zᵀ c.
   void reduce(Index gid, double* out) const {
     const Index u = unit[static_cast<std::size_t>(gid)];
@@ -314,36 +351,38 @@ struct HqpSolver::Impl {
       const Level& lv = prob.levels[k];
       auto& rej = sol.levels[k].rejected_rows;
       rej.clear();
-      for (Index i = 0; i < cap[k]; ++i) {
-        const auto gid = static_cast<std::size_t>(offset[k] + i);
-        state[gid] = RowState::Dropped;
-        if (i >= lv.rows()) continue;
-        auto a = lv.row(i);
-        coef[gid] = a.data();
-        unit[gid] = lv.unitIndex(i);
+      const Index rows = std::min(lv.rows(), cap[k]);
+      const auto base = static_cast<std::size_t>(offset[k]);
+      for (Index i = 0; i < rows; ++i) {
+        const auto gid = base + static_cast<std::size_t>(i);
+        const Index ui = lv.unitIndex(i);
+        coef[gid] = lv.row(i).data();
+        unit[gid] = ui;
         double l = lv.lower(i), u = lv.upper(i);
         // NaN or +inf for non-finite coefficients.
-        const double a2 = unit[gid] >= 0 ? 1.0 : dot_val[static_cast<std::size_t>(m++)];
-        bool bad = !(a2 < kHuge * kHuge) || std::isnan(l) || std::isnan(u);
-        if (!bad) {
-          if (l <= -kHuge) l = -kInf;
-          if (u >= kHuge) u = kInf;
-          if (l >= kHuge) l = kInf;
-          if (u <= -kHuge) u = -kInf;
-          bad = l > u || l == kInf || u == -kInf;
-        }
-        if (bad) {
+        const double a2 = ui >= 0 ? 1.0 : dot_val[static_cast<std::size_t>(m++)];
+        // Valid: a finite norm below 1e100, no NaN bound, l ≤ u, l below +1e100 and u above
+        // −1e100 (finite bounds beyond count as infinite, which would make the row impossible).
+        if (!(a2 < kHuge * kHuge && l <= u && l < kHuge && u > -kHuge)) {
+          state[gid] = RowState::Dropped;
           rej.push_back(i);
           rejected = true;
           continue;
         }
-        if (l == -kInf && u == kInf) continue;  // a free row constrains nothing
+        if (l <= -kHuge) l = -kInf;
+        if (u >= kHuge) u = kInf;
+        if (l == -kInf && u == kInf) {  // a free row constrains nothing
+          state[gid] = RowState::Dropped;
+          continue;
+        }
         lo[gid] = l;
         hi[gid] = u;
-        rnorm[gid] = std::sqrt(a2);
-        row_scale = std::max(row_scale, rnorm[gid]);
+        const double rn = ui >= 0 ? 1.0 : std::sqrt(a2);
+        rnorm[gid] = rn;
+        row_scale = std::max(row_scale, rn);
         state[gid] = RowState::Pending;
       }
+      for (Index i = rows; i < cap[k]; ++i) state[base + static_cast<std::size_t>(i)] = RowState::Dropped;
     }
     return rejected;
   }
@@ -547,7 +586,7 @@ struct HqpSolver::Impl {
   // tolerance; the bounds of hard rows are widened over the rounding, as after a level).
   // Otherwise nothing changes and false is returned.
   bool acceptJump() {
-    rowDots(hard, p, cp);
+    hardDots(p, cp);
     rowDots(soft, p, cp);
     for (Index gid : hard) {
       const auto ug = static_cast<std::size_t>(gid);
@@ -664,7 +703,7 @@ struct HqpSolver::Impl {
         double alpha = 1.0;
         Index block = -1;
         std::int8_t block_side = kInside;
-        rowDots(hard, p, cp);
+        hardDots(p, cp);
         rowDots(soft, p, cp);
         auto test = [&](Index gid) {
           const auto ug = static_cast<std::size_t>(gid);
@@ -820,7 +859,7 @@ struct HqpSolver::Impl {
         state[ug] = RowState::Hard;
         lo[ug] = std::min(lo[ug], c);
         hi[ug] = std::max(hi[ug], c);
-        hard.push_back(gid);
+        hardPush(gid);
       }
     }
     if (frozen_new.empty() || r == 0) {
@@ -901,11 +940,25 @@ struct HqpSolver::Impl {
   }
 
   void fillResults(const HqpProblem& prob, HqpSolution& sol) {
-    result_ids.clear();
-    for (std::size_t k = 0; k < prob.levels.size(); ++k)
-      for (Index i = 0; i < prob.levels[k].rows(); ++i)
-        if (state[static_cast<std::size_t>(offset[k] + i)] != RowState::Dropped) result_ids.push_back(offset[k] + i);
-    rowDots(result_ids, sol.x, cp);
+    // Row values at x: unit rows directly, the others in one batched pass.
+    Index m = 0;
+    for (std::size_t k = 0; k < prob.levels.size(); ++k) {
+      for (Index i = 0; i < prob.levels[k].rows(); ++i) {
+        const auto gid = static_cast<std::size_t>(offset[k] + i);
+        if (state[gid] == RowState::Dropped) continue;
+        const Index u = unit[gid];
+        if (u >= 0) {
+          cp[gid] = sol.x[u];
+        } else {
+          dot_ptr[static_cast<std::size_t>(m)] = coef[gid];
+          dot_gid[static_cast<std::size_t>(m)] = static_cast<Index>(gid);
+          ++m;
+        }
+      }
+    }
+    dense::dotRows(dot_ptr.data(), m, sol.x.data(), n, dot_val.data());
+    for (Index i = 0; i < m; ++i)
+      cp[static_cast<std::size_t>(dot_gid[static_cast<std::size_t>(i)])] = dot_val[static_cast<std::size_t>(i)];
     for (std::size_t k = 0; k < prob.levels.size(); ++k) {
       const Level& lv = prob.levels[k];
       auto& res = sol.levels[k];
@@ -918,10 +971,12 @@ struct HqpSolver::Impl {
         const double c = cp[gid];
         const double vv = violation(c, l, u);
         ss += vv * vv;
-        const double tl = opt.feasibility_tolerance * std::max(1.0, rnorm[gid]) * std::max(1.0, std::abs(c));
         if (l == u) {
           res.active.push_back({i, Side::Equal});
-        } else if (c >= u - tl) {
+          continue;
+        }
+        const double tl = opt.feasibility_tolerance * std::max(1.0, rnorm[gid]) * std::max(1.0, std::abs(c));
+        if (c >= u - tl) {
           res.active.push_back({i, Side::Upper});
         } else if (c <= l + tl) {
           res.active.push_back({i, Side::Lower});
@@ -951,7 +1006,7 @@ struct HqpSolver::Impl {
         warm_rows[k] = prob.levels[k].rows();
       }
     }
-    hard.clear();
+    hardClear();
     r = n;
     z_identity = true;
     x.setZero();
@@ -978,7 +1033,7 @@ struct HqpSolver::Impl {
     std::size_t k = 0;
     while (k < L && ok) {
       gather(k);
-      rowDots(hard, x, cx);
+      hardDots(x, cx);
       if (soft.empty()) {
         warm_feasible[k] = 1;
         sol.levels_solved = static_cast<int>(k) + 1;
@@ -1012,7 +1067,7 @@ struct HqpSolver::Impl {
         while (j + 1 < L && (j == k || deferrable(j))) {
           for (Index gid : soft) {
             state[static_cast<std::size_t>(gid)] = RowState::Hard;
-            hard.push_back(gid);
+            hardPush(gid);
             deferred.push_back(gid);
           }
           gather(++j);
@@ -1032,7 +1087,7 @@ struct HqpSolver::Impl {
           }
         }
         for (Index gid : soft) state[static_cast<std::size_t>(gid)] = RowState::Pending;
-        hard.resize(hard_before);
+        hardTruncate(hard_before);
         for (std::size_t i = 0; i < deferred.size(); ++i)
           state[static_cast<std::size_t>(deferred[i])] = i < level_k_rows ? RowState::Soft : RowState::Pending;
         soft.assign(deferred.begin(), deferred.begin() + static_cast<std::ptrdiff_t>(level_k_rows));
@@ -1051,7 +1106,7 @@ struct HqpSolver::Impl {
       // Tie-break: minimum ||x|| over what the levels left free.
       soft.clear();
       mhat_ready = false;
-      rowDots(hard, x, cx);
+      hardDots(x, cx);
       ok = solveLevel(L, 1.0, iters, false) == Outcome::Done;
     }
     sol.iterations = iters;
