@@ -372,8 +372,8 @@ class Reader {
 
 // The cost of entering the kernel, timed every 50 ms while a phase runs: 200 getppid() system
 // calls, the cheapest there is. On the development VM (PVM) every system call passes through the
-// hypervisor; the runs whose network path slowed down all at once were runs in which this cost
-// rose several-fold, while plain arithmetic did not slow down.
+// hypervisor, so a phase whose network path slowed down as a whole can be told apart from one in
+// which only our threads were held up.
 std::vector<double> syscallCostFor(double seconds) {
   std::vector<double> out;
   const auto end = std::chrono::steady_clock::now() +
