@@ -224,8 +224,10 @@ class HttpTest(ServerTest):
         values = {line.split()[0]: float(line.split()[1]) for line in text.splitlines() if line and not line.startswith("#")}
         ticks = values["capstack_ticks_total"]
         self.assertGreater(ticks, 0)
-        for name in ["capstack_loop_jitter_seconds_count", "capstack_loop_runqueue_wait_seconds_count",
-                     "capstack_loop_spin_gap_seconds_count"]:
+        observed = ["capstack_loop_jitter_seconds_count", "capstack_loop_spin_gap_seconds_count"]
+        if os.path.exists("/proc/thread-self/schedstat"):  # the run-queue wait needs the kernel's schedstat
+            observed.append("capstack_loop_runqueue_wait_seconds_count")
+        for name in observed:
             self.assertLessEqual(abs(values[name] - ticks), 3, name)
 
     def test_static_files_and_traversal(self):

@@ -1,9 +1,9 @@
 #pragma once
 // How long the calling thread waited on a run queue (runnable, not running) between a mark and
 // now, from the scheduler's own account (/proc/thread-self/schedstat, CONFIG_SCHED_INFO). The
-// control loop marks before it sleeps and reads after it wakes: a tick that woke late without
-// waiting on a run queue was not held back by another thread of this machine — its timer fired
-// late or its CPU was not running (in a VM: the host ran something else).
+// control loop marks before it sleeps and reads at the end of the next tick: a tick that woke late
+// without waiting on a run queue was not held back by another thread of this machine — its timer
+// fired late or its CPU was not running (in a VM: the host ran something else).
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -23,7 +23,6 @@ class RunQueueWait {
   RunQueueWait(const RunQueueWait&) = delete;
   RunQueueWait& operator=(const RunQueueWait&) = delete;
 
-  bool available() const { return fd_ >= 0; }
   // One pread each, no allocation.
   void mark() { mark_ns_ = read(); }
   // Seconds spent waiting on a run queue since mark(); < 0 when the kernel does not report it.
