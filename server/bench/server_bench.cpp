@@ -4,8 +4,9 @@
 // every kind of phase alike. For each phase it reports the latency from a state frame's tick (its
 // "stamp") to receipt (p50, p99), the control loop's wake-up jitter (p50, p99, from /metrics
 // histogram deltas) with the loop's run-queue wait and spin gaps, the server's CPU use
-// (/proc/PID/stat) and the machine's load; then every kind of phase pooled over all rounds, and
-// over the rounds whose idle phase met the jitter goal, each with a verdict on the goals.
+// (/proc/PID/stat) and the machine's load; then every kind of phase pooled over all rounds with a
+// verdict on the goals, and round by round how often both goals held and whether the stalled
+// client's phase was the worse one.
 //   capstack-server-bench --port P --pid PID [--clients 32] [--seconds 5] [--rounds 4]
 //
 // The clients are one thread and one epoll set of non-blocking sockets with a minimal WebSocket
@@ -559,8 +560,8 @@ int main(int argc, char** argv) {
   const std::string many = std::to_string(clients) + " clients";
   const std::string many_stalled = many + " + 1 stalled";
   phase("1 client", 1, false);
-  // Interleaved rounds: slow drifts of the machine (other VMs on the host) fall on every kind of
-  // phase alike instead of on whichever ran last.
+  // Interleaved rounds: the machine's slow drifts fall on every kind of phase alike instead of on
+  // whichever ran last.
   for (int round = 1; round <= rounds; ++round) {
     round_now = round;
     std::printf("-- round %d of %d\n", round, rounds);
