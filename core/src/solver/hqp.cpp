@@ -265,9 +265,12 @@ struct HqpSolver::Impl {
       dot_gid[static_cast<std::size_t>(m)] = gid;
       ++m;
     }
-    dense::dotRows(dot_ptr.data(), m, y.data(), n, dot_val.data());
-    for (Index i = 0; i < m; ++i)
-      out[static_cast<std::size_t>(dot_gid[static_cast<std::size_t>(i)])] = dot_val[static_cast<std::size_t>(i)];
+    scatterDots(dot_ptr.data(), dot_gid.data(), m, y, out);
+  }
+  // out[gids[i]] = rows[i]·y for m general rows, in one batched pass.
+  void scatterDots(const double* const* rows, const Index* gids, Index m, const VectorXd& y, std::vector<double>& out) {
+    dense::dotRows(rows, m, y.data(), n, dot_val.data());
+    for (Index i = 0; i < m; ++i) out[static_cast<std::size_t>(gids[i])] = dot_val[static_cast<std::size_t>(i)];
   }
   void hardClear() {
     hard.clear();
@@ -293,10 +296,7 @@ struct HqpSolver::Impl {
   // out[gid] = c_gid·y for every hard row (rowDots with the split kept up to date).
   void hardDots(const VectorXd& y, std::vector<double>& out) {
     for (Index gid : hard_unit) out[static_cast<std::size_t>(gid)] = y[unit[static_cast<std::size_t>(gid)]];
-    const auto m = static_cast<Index>(hard_ptr.size());
-    dense::dotRows(hard_ptr.data(), m, y.data(), n, dot_val.data());
-    for (Index i = 0; i < m; ++i)
-      out[static_cast<std::size_t>(hard_gid[static_cast<std::size_t>(i)])] = dot_val[static_cast<std::size_t>(i)];
+    scatterDots(hard_ptr.data(), hard_gid.data(), static_cast<Index>(hard_ptr.size()), y, out);
   }
   // Row in the reduced coordinates of Z: out[0..r) = Zᵀ c.
   void reduce(Index gid, double* out) const {
@@ -956,9 +956,7 @@ struct HqpSolver::Impl {
         }
       }
     }
-    dense::dotRows(dot_ptr.data(), m, sol.x.data(), n, dot_val.data());
-    for (Index i = 0; i < m; ++i)
-      cp[static_cast<std::size_t>(dot_gid[static_cast<std::size_t>(i)])] = dot_val[static_cast<std::size_t>(i)];
+    scatterDots(dot_ptr.data(), dot_gid.data(), m, sol.x, cp);
     for (std::size_t k = 0; k < prob.levels.size(); ++k) {
       const Level& lv = prob.levels[k];
       auto& res = sol.levels[k];
