@@ -8,7 +8,10 @@
 //  * the published anchor shape with data drifting every solve like a control loop: 22
 //    variables; level 0: 22 bounds ±1; level 1: 30 random one-sided inequalities; level 2: two
 //    6-row equality tasks; level 3: 22-row posture equality. Undamped (exact) levels.
-// Each solve is timed individually; counters report the median and p99 in µs. The solver's
+// Each solve is timed individually; counters report the median and p99 in µs. Before each solve
+// the next problem is copied into one live problem (untimed), as a controller's tasks write their
+// rows into the same problem every tick: the solver reads rows that are in cache, not the 34 MB of
+// recorded problems (read in place, they cost the anchor solve ~1.6 µs of cache misses). The solver's
 // kernels use AVX2+FMA where the CPU has it; AnchorWarmBaseline runs the SSE2 set.
 // Anchors on this machine class (warm-started): soth ~28 µs, LexLS 12–29 µs.
 
@@ -115,9 +118,13 @@ void runSolver(benchmark::State& state, const std::vector<HqpProblem>& seq, bool
   us.reserve(1 << 20);
   std::size_t t = 0;
   long iters = 0, solves = 0, failures = 0;
+  HqpProblem live = seq[0];
   for (auto _ : state) {
+    state.PauseTiming();
+    live.levels = seq[t].levels;
+    state.ResumeTiming();
     const auto t0 = std::chrono::steady_clock::now();
-    const Status st = solver.solve(seq[t], sol);
+    const Status st = solver.solve(live, sol);
     const auto t1 = std::chrono::steady_clock::now();
     benchmark::DoNotOptimize(sol.x.data());
     if (us.size() < us.capacity()) us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
@@ -138,9 +145,13 @@ void runReference(benchmark::State& state, const std::vector<HqpProblem>& seq) {
   us.reserve(1 << 16);
   std::size_t t = 0;
   long failures = 0;
+  HqpProblem live = seq[0];
   for (auto _ : state) {
+    state.PauseTiming();
+    live.levels = seq[t].levels;
+    state.ResumeTiming();
     const auto t0 = std::chrono::steady_clock::now();
-    const auto ref = reference::solveCascade(seq[t]);
+    const auto ref = reference::solveCascade(live);
     const auto t1 = std::chrono::steady_clock::now();
     benchmark::DoNotOptimize(ref.x.data());
     if (us.size() < us.capacity()) us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());

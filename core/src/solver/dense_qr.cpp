@@ -347,26 +347,13 @@ CAPSTACK_INLINE void applyQtK(const double* QR, Index ld, Index m, const double*
 template <class V>
 CAPSTACK_INLINE void applyQK(const double* QR, Index ld, Index m, const double* tau, Index count, double* B,
                              Index ldb, Index cols) {
-  // Reflector by reflector over blocks of four columns, then the remaining two or three together.
-  Index c0 = 0;
-  for (; c0 + 4 <= cols; c0 += 4) {
-    double* b = B + c0 * ldb;
-    for (Index j = count - 1; j >= 0; --j)
-      reflect4K<V>(QR + j * ld + j, tau[j], b + j, b + ldb + j, b + 2 * ldb + j, b + 3 * ldb + j, m - j);
+  // Reflector by reflector, each over every column (blocks of four, then the rest together): the
+  // blocks are independent, so their dot products overlap.
+  if (cols == 1) {
+    for (Index j = count - 1; j >= 0; --j) reflectK<V>(QR + j * ld + j, tau[j], B + j, m - j);
+    return;
   }
-  double* b = B + c0 * ldb;
-  switch (cols - c0) {
-    case 3:
-      for (Index j = count - 1; j >= 0; --j) reflectMK<V, 3>(QR + j * ld + j, tau[j], b + j, ldb, m - j);
-      break;
-    case 2:
-      for (Index j = count - 1; j >= 0; --j) reflectMK<V, 2>(QR + j * ld + j, tau[j], b + j, ldb, m - j);
-      break;
-    case 1:
-      for (Index j = count - 1; j >= 0; --j) reflectK<V>(QR + j * ld + j, tau[j], b + j, m - j);
-      break;
-    default: break;
-  }
+  for (Index j = count - 1; j >= 0; --j) reflectColumnsK<V>(QR + j * ld + j, tau[j], B + j, ldb, cols, m - j);
 }
 
 template <class V>

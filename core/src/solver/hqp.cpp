@@ -221,7 +221,7 @@ struct HqpSolver::Impl {
     rhs_b.resize(max_level_rows + n);
     soft_res.resize(std::max<Index>(max_level_rows, 1));
     G.resize(n, std::max<Index>(total, n));
-    Y.resize(n, n);
+    Y.resize(n, n + 1);  // + 1: solveFreeExplicit carries its particular step as an extra column
     B.resize(max_level_rows + n, n);
     Mhat.resize(n, std::max<Index>(max_level_rows, 1));
     gfull.resize(n);
@@ -503,13 +503,14 @@ struct HqpSolver::Impl {
   // problem as with the rotated rows (Qᵀaᵀ = [a·Q1; Nᵀaᵀ]).
   void solveFreeExplicit(Index s, double lsq_tol) {
     auto Gb = G.topLeftCorner(r, rho);
+    // N and q0 in one pass over the reflectors: column s of the block is [s1; 0].
+    auto Nq = Y.topLeftCorner(r, s + 1);
+    Nq.setZero();
+    for (Index c = 0; c < s; ++c) Nq(rho + c, c) = 1.0;
+    Nq.col(s).head(rho) = qp.head(rho);
+    dense::applyQColumns(Gb, tauG.data(), rho, Nq);
     auto N = Y.topLeftCorner(r, s);
-    N.setZero();
-    for (Index c = 0; c < s; ++c) N(rho + c, c) = 1.0;
-    dense::applyQColumns(Gb, tauG.data(), rho, N);
-    q.head(rho) = qp.head(rho);
-    q.segment(rho, s).setZero();
-    dense::applyQ(Gb, tauG.data(), rho, q.head(r));
+    q.head(r) = Nq.col(s);
     Index mb = 0;
     for (std::size_t j = 0; j < soft.size(); ++j) {
       const Index gid = soft[j];
