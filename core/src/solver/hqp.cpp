@@ -940,13 +940,21 @@ struct HqpSolver::Impl {
     r = s;
   }
 
-  void fillResults(const HqpProblem& prob, HqpSolution& sol) {
+  // tracked: cx holds the value at sol.x of every hard row and of the rows of the level being
+  // solved (updated with every step), so only frozen rows and rows of levels not reached need a
+  // product. (Frozen rows keep their value only up to the rank threshold when they were
+  // dependent.)
+  void fillResults(const HqpProblem& prob, HqpSolution& sol, bool tracked) {
     // Row values at x: unit rows directly, the others in one batched pass.
     Index m = 0;
     for (std::size_t k = 0; k < prob.levels.size(); ++k) {
       for (Index i = 0; i < prob.levels[k].rows(); ++i) {
         const auto gid = static_cast<std::size_t>(offset[k] + i);
         if (state[gid] == RowState::Dropped) continue;
+        if (tracked && (state[gid] == RowState::Hard || state[gid] == RowState::Soft)) {
+          cp[gid] = cx[gid];
+          continue;
+        }
         const Index u = unit[gid];
         if (u >= 0) {
           cp[gid] = sol.x[u];
@@ -1116,7 +1124,7 @@ struct HqpSolver::Impl {
       sol.x = x;
       sol.status = !ok ? Status::MaxIterations : (rejected ? Status::RowsRejected : Status::Solved);
     }
-    fillResults(prob, sol);
+    fillResults(prob, sol, sol.status != Status::NumericalFailure);
     return sol.status;
   }
 };
