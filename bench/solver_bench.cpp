@@ -8,11 +8,14 @@
 //  * the published anchor shape with data drifting every solve like a control loop: 22
 //    variables; level 0: 22 bounds ±1; level 1: 30 random one-sided inequalities; level 2: two
 //    6-row equality tasks; level 3: 22-row posture equality. Undamped (exact) levels.
-// Each solve is timed individually; counters report the median and p99 in µs. Before each solve
-// the next problem is copied into one live problem (untimed), as a controller's tasks write their
-// rows into the same problem every tick: the solver reads rows that are in cache, not the 34 MB of
-// recorded problems (read in place, they cost the anchor solve ~1.6 µs of cache misses). The solver's
-// kernels use AVX2+FMA where the CPU has it; AnchorWarmBaseline runs the SSE2 set.
+// Each solve is timed individually; counters report the median and p99 in µs (the ratios printed
+// at the end use the medians). Before each solve the next problem is copied into one live problem
+// outside the timed call, as a controller's tasks write their rows into the same problem every
+// tick: the solver reads rows that are in cache, not the 34 MB of recorded problems (read in
+// place, they cost the anchor solve ~1.6 µs of cache misses). Not PauseTiming(): its system calls
+// right before each solve slowed the anchor solve by 3–6 % on this VM. The "Time" column includes
+// the copy. The solver's kernels use AVX2+FMA where the CPU has it; AnchorWarmBaseline runs the
+// SSE2 set.
 // Anchors on this machine class (warm-started): soth ~28 µs, LexLS 12–29 µs.
 
 #include "capstack/scenario/scenario.hpp"
@@ -120,9 +123,7 @@ void runSolver(benchmark::State& state, const std::vector<HqpProblem>& seq, bool
   long iters = 0, solves = 0, failures = 0;
   HqpProblem live = seq[0];
   for (auto _ : state) {
-    state.PauseTiming();
     live.levels = seq[t].levels;
-    state.ResumeTiming();
     const auto t0 = std::chrono::steady_clock::now();
     const Status st = solver.solve(live, sol);
     const auto t1 = std::chrono::steady_clock::now();
@@ -147,9 +148,7 @@ void runReference(benchmark::State& state, const std::vector<HqpProblem>& seq) {
   long failures = 0;
   HqpProblem live = seq[0];
   for (auto _ : state) {
-    state.PauseTiming();
     live.levels = seq[t].levels;
-    state.ResumeTiming();
     const auto t0 = std::chrono::steady_clock::now();
     const auto ref = reference::solveCascade(live);
     const auto t1 = std::chrono::steady_clock::now();

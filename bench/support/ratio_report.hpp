@@ -1,7 +1,10 @@
 #pragma once
 // Runs the registered benchmarks and then prints, for each (ours, reference) pair of benchmark
-// names, the reference's median CPU time over ours: the side-by-side ratio the targets are stated in
-// (CPU time, so that other load on the machine skews both sides less).
+// names, the reference's time over ours: the side-by-side ratio the targets are stated in. The
+// time is the benchmark's `median_us` counter where it times each call itself (the median call,
+// as the goals are stated; untimed set-up in the loop does not count), else its CPU time per
+// iteration (so that other load on the machine skews both sides less); the median over
+// repetitions either way.
 // Pass --benchmark_repetitions=N to get medians over N runs (default here: 5).
 #include <benchmark/benchmark.h>
 
@@ -20,12 +23,15 @@ class RatioReporter : public benchmark::ConsoleReporter {
     for (const Run& r : runs) {
       const std::string name = r.run_name.function_name;
       // Keep the median aggregate when there are repetitions, else the single run.
-      const double seconds = r.GetAdjustedCPUTime() / benchmark::GetTimeUnitMultiplier(r.time_unit);
+      const auto median = r.counters.find("median_us");
+      const double seconds = median != r.counters.end()
+                                 ? 1e-6 * median->second.value
+                                 : r.GetAdjustedCPUTime() / benchmark::GetTimeUnitMultiplier(r.time_unit);
       if (r.run_type == Run::RT_Aggregate && r.aggregate_name == "median") median_[name] = seconds;
       else if (r.run_type == Run::RT_Iteration && median_.count(name) == 0) single_[name] = seconds;
     }
   }
-  // Median CPU time per iteration [s], or -1 when the benchmark did not run.
+  // Median time per call [s], or -1 when the benchmark did not run.
   double time(const std::string& name) const {
     if (auto it = median_.find(name); it != median_.end()) return it->second;
     if (auto it = single_.find(name); it != single_.end()) return it->second;
