@@ -1030,7 +1030,12 @@ struct HqpSolver::Impl {
         state[ug] = RowState::Soft;
         soft.push_back(gid);
       }
-      rowDots(soft, x, cx);
+      // Every row is 0 at x = 0 (the levels before the first move).
+      if (x.isZero(0.0)) {
+        for (Index gid : soft) cx[static_cast<std::size_t>(gid)] = 0.0;
+      } else {
+        rowDots(soft, x, cx);
+      }
     };
     auto damping = [&](std::size_t k) {
       const double mu = prob.levels[k].damping;
