@@ -349,10 +349,6 @@ CAPSTACK_INLINE void applyQK(const double* QR, Index ld, Index m, const double* 
                              Index ldb, Index cols) {
   // Reflector by reflector, each over every column (blocks of four, then the rest together): the
   // blocks are independent, so their dot products overlap.
-  if (cols == 1) {
-    for (Index j = count - 1; j >= 0; --j) reflectK<V>(QR + j * ld + j, tau[j], B + j, m - j);
-    return;
-  }
   for (Index j = count - 1; j >= 0; --j) reflectColumnsK<V>(QR + j * ld + j, tau[j], B + j, ldb, cols, m - j);
 }
 
