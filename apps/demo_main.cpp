@@ -1,6 +1,9 @@
 // capstack-demo: loads a scenario and runs the controller headless on sine wrist targets that
-// sweep through the body, printing what it computes. A quick end-to-end check of the core.
+// sweep through the body, printing what it computes — tick times, the smallest margin, and the
+// motion as a servo would judge it (largest joint acceleration, chatter ticks). A quick
+// end-to-end check of the core.
 //   capstack-demo <scenario.json> [seconds] [rate_hz]
+#include "capstack/controller/motion_stats.hpp"
 #include "capstack/scenario/scenario.hpp"
 #include "capstack/tasks/frame_task.hpp"
 
@@ -8,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -34,7 +38,8 @@ int main(int argc, char** argv) {
     auto* right = dynamic_cast<tasks::FrameTask*>(c->stack().find("right_wrist"));
     const double dt = 1.0 / rate;
     const int ticks = static_cast<int>(seconds * rate);
-    double min_margin = 1e9, max_tick = 0.0;
+    double min_margin = std::numeric_limits<double>::infinity(), max_tick = 0.0;
+    controller::MotionStats motion(c->model().a_max);
     std::vector<double> tick_us;
     tick_us.reserve(static_cast<std::size_t>(ticks));
     for (int k = 0; k < ticks; ++k) {
@@ -47,13 +52,21 @@ int main(int argc, char** argv) {
         const auto& r = cm.result(p);
         if (r.evaluated && !r.culled) min_margin = std::min(min_margin, r.distance - cm.params(p).d_s);
       }
+      motion.observe(c->qdot(), dt);
       tick_us.push_back(rep.timing.total * 1e6);
       max_tick = std::max(max_tick, rep.timing.total);
     }
     std::sort(tick_us.begin(), tick_us.end());
     std::printf("ran %d ticks at %.0f Hz: tick median %.1f us, p99 %.1f us, max %.1f us\n", ticks, rate,
                 tick_us[tick_us.size() / 2], tick_us[tick_us.size() * 99 / 100], max_tick * 1e6);
-    std::printf("smallest self-collision margin d - d_s over the run: %.4f m\n", min_margin);
+    if (std::isfinite(min_margin)) std::printf("smallest self-collision margin d - d_s over the run: %.4f m\n", min_margin);
+    else std::printf("smallest self-collision margin d - d_s over the run: none (no pair came within its d_i)\n");
+    const int joint = motion.maxAccelerationJoint();
+    std::printf("motion: largest |qdd| %.2f rad/s^2 (%s, %.2f x its a_max), chatter ticks %llu of %llu "
+                "(a joint reversing with |qd| > 0.5 rad/s on both sides)\n",
+                motion.maxAcceleration(), joint >= 0 ? c->model().q_names[static_cast<std::size_t>(joint)].c_str() : "-",
+                motion.maxAccelerationRatio(), static_cast<unsigned long long>(motion.chatterTicks()),
+                static_cast<unsigned long long>(motion.ticks()));
     if (left) std::printf("left wrist error at the end: %.4f m\n", left->error());
     if (right) std::printf("right wrist error at the end: %.4f m\n", right->error());
     return 0;

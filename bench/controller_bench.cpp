@@ -2,7 +2,10 @@
 // matrix, both wrists, posture; and the same with a ball obstacle): kinematics, all pairs, tasks,
 // solve, integrate.
 // Goal: median under 50 µs on one core. Reported beside it: the thesis's budget of one tick at
-// its 100 Hz (10 ms) over the measured median.
+// its 100 Hz (10 ms) over the measured median. Counters also say how the motion looks to a servo:
+// iterations per solve, the largest joint acceleration (and its ratio to a_max) and the chatter
+// ticks (a joint reversing with |q̇| > 0.5 rad/s on both sides; goal 0).
+#include "capstack/controller/motion_stats.hpp"
 #include "capstack/scenario/scenario.hpp"
 #include "capstack/tasks/frame_task.hpp"
 #include "support/ratio_report.hpp"
@@ -28,6 +31,8 @@ void runTicks(benchmark::State& state, bool ball) {
   int k = 0;
   double solve = 0.0, distances = 0.0, active_rows = 0.0;
   long capped = 0;  // ticks whose solve ended at the iteration cap
+  double iterations = 0.0;
+  controller::MotionStats motion(c->model().a_max);
   std::vector<double> ticks;  // the controller's own timing of each tick [s]
   ticks.reserve(1 << 20);
   for (auto _ : state) {
@@ -41,12 +46,18 @@ void runTicks(benchmark::State& state, bool ball) {
     distances += rep.timing.distances;
     active_rows += static_cast<double>(c->problem().levels[1].rows());
     capped += c->solution().status == solver::Status::MaxIterations;
+    iterations += rep.iterations;
+    motion.observe(c->qdot(), 0.002);
   }
   const double n = static_cast<double>(state.iterations());
   state.counters["solve_us"] = 1e6 * solve / n;
   state.counters["distances_us"] = 1e6 * distances / n;
   state.counters["collision_rows"] = active_rows / n;
   state.counters["capped"] = static_cast<double>(capped);
+  state.counters["iterations"] = iterations / n;
+  state.counters["max_qdd"] = motion.maxAcceleration();
+  state.counters["qdd_over_a_max"] = motion.maxAccelerationRatio();
+  state.counters["chatter_ticks"] = static_cast<double>(motion.chatterTicks());
   std::sort(ticks.begin(), ticks.end());
   if (!ticks.empty()) {
     state.counters["median_us"] = 1e6 * ticks[ticks.size() / 2];

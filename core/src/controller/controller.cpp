@@ -1,5 +1,6 @@
 #include "capstack/controller/controller.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -15,7 +16,7 @@ double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::d
 Controller::Controller(model::RobotModel model, collision::CollisionMatrix collisions, ControllerOptions options)
     : model_(std::move(model)), collisions_(std::move(collisions)), options_(options), kin_(model_),
       solver_(options.solver), q_(model_.neutralConfiguration()), qdot_(Eigen::VectorXd::Zero(model_.nq)),
-      home_(q_) {
+      home_(q_), q_tick_(q_) {
   kinematics::forwardKinematics(model_, kin_, q_);
 }
 
@@ -23,7 +24,14 @@ bool Controller::setConfiguration(const Eigen::VectorXd& q) {
   if (q.size() != model_.nq || !q.allFinite()) return false;
   q_ = q.cwiseMax(model_.q_lower).cwiseMin(model_.q_upper);
   qdot_.setZero();
+  q_tick_ = q_;
   kinematics::forwardKinematics(model_, kin_, q_);
+  return true;
+}
+
+bool Controller::setMeasuredConfiguration(const Eigen::VectorXd& q) {
+  if (q.size() != model_.nq || !q.allFinite()) return false;
+  q_ = q.cwiseMax(model_.q_lower).cwiseMin(model_.q_upper);
   return true;
 }
 
@@ -56,11 +64,12 @@ const TickReport& Controller::tick(double dt) {
   const bool valid_dt = std::isfinite(dt) && dt > 0.0;
   const double step = valid_dt ? dt : 1e-3;
 
-  kinematics::forwardKinematics(model_, kin_, q_);
+  q_tick_ = q_;
+  kinematics::forwardKinematics(model_, kin_, q_tick_);
   collisions_.update(kin_);
   const Clock::time_point t1 = Clock::now();
 
-  tasks::TaskContext ctx{model_, kin_, collisions_, q_, step};
+  tasks::TaskContext ctx{model_, kin_, collisions_, q_tick_, qdot_, step};
   for (const auto& level : stack_.levels())
     for (const auto& t : level) t->prepare(ctx);
   const Clock::time_point t2 = Clock::now();
@@ -85,11 +94,20 @@ const TickReport& Controller::tick(double dt) {
 
   const bool failed = report_.status == solver::Status::InvalidInput || report_.status == solver::Status::NumericalFailure;
   report_.held = hold_ || failed || !valid_dt;
-  if (report_.held)
+  if (report_.held) {
     qdot_.setZero();
-  else
+  } else {
     qdot_ = solution_.x;
-  q_ += qdot_ * step;
+    // The top level's variable bounds are the joints' physical limits (position, velocity,
+    // acceleration): the solver meets them to its feasibility tolerance, the command exactly.
+    if (!problem_.levels.empty()) {
+      const solver::Level& top = problem_.levels.front();
+      for (Eigen::Index r = 0; r < top.rows(); ++r)
+        if (const Eigen::Index v = top.unitIndex(r); v >= 0 && top.lower(r) <= top.upper(r))
+          qdot_[v] = std::clamp(qdot_[v], top.lower(r), top.upper(r));
+    }
+  }
+  q_ = q_tick_ + qdot_ * step;
   if (options_.clamp_to_limits) q_ = q_.cwiseMax(model_.q_lower).cwiseMin(model_.q_upper);
   const Clock::time_point t5 = Clock::now();
 

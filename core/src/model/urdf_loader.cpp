@@ -261,7 +261,7 @@ RobotModel build(const std::string& xml, const PackageMap& packages, const std::
   }
 
   // Independent coordinates first, then mimic joints follow their (transitive) master.
-  std::vector<double> lower, upper, vmax;
+  std::vector<double> lower, upper, vmax, amax;
   for (std::size_t ji = 0; ji < model.joints.size(); ++ji) {
     Joint& j = model.joints[ji];
     const urdf::JointConstSharedPtr uj = urdf_model->getJoint(j.name);
@@ -277,6 +277,7 @@ RobotModel build(const std::string& xml, const PackageMap& packages, const std::
     lower.push_back(lo);
     upper.push_back(hi);
     vmax.push_back(v);
+    amax.push_back(j.type == JointType::Prismatic ? kDefaultLinearAcceleration : kDefaultAcceleration);
   }
   for (Joint& j : model.joints) {
     const urdf::JointConstSharedPtr uj = urdf_model->getJoint(j.name);
@@ -307,6 +308,7 @@ RobotModel build(const std::string& xml, const PackageMap& packages, const std::
   model.q_lower = Eigen::Map<Eigen::VectorXd>(lower.data(), static_cast<Eigen::Index>(lower.size()));
   model.q_upper = Eigen::Map<Eigen::VectorXd>(upper.data(), static_cast<Eigen::Index>(upper.size()));
   model.v_max = Eigen::Map<Eigen::VectorXd>(vmax.data(), static_cast<Eigen::Index>(vmax.size()));
+  model.a_max = Eigen::Map<Eigen::VectorXd>(amax.data(), static_cast<Eigen::Index>(amax.size()));
 
   model.support.resize(model.links.size());
   for (std::size_t li = 1; li < model.links.size(); ++li) {

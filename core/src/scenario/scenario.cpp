@@ -28,6 +28,27 @@ collision::PairParams pairParams(const json& j, collision::PairParams p, const s
   return p;
 }
 
+// robot.acceleration_limits: one number for every joint, or {"default": a, "<joint>": a, ...}.
+void applyAccelerationLimits(const json& j, model::RobotModel& m, const std::string& where) {
+  auto positive = [&](const json& v, const std::string& field) {
+    const double a = number(v, field);
+    if (!(a > 0.0)) throw std::invalid_argument(field + ": must be > 0 [rad/s² or m/s²]");
+    return a;
+  };
+  if (j.is_number()) {
+    m.a_max.setConstant(positive(j, where));
+    return;
+  }
+  if (!j.is_object()) throw std::invalid_argument(where + ": expected a number or {\"default\": a, joint: a}");
+  if (j.contains("default")) m.a_max.setConstant(positive(j["default"], where + ".default"));
+  for (const auto& [joint, value] : j.items()) {
+    if (joint == "default") continue;
+    const int i = m.qIndex(joint);
+    if (i < 0) throw std::invalid_argument(where + ": unknown joint '" + joint + "'");
+    m.a_max[i] = positive(value, where + "." + joint);
+  }
+}
+
 std::string resolve(const std::string& base_dir, const std::string& rel) {
   const fs::path p(rel);
   return p.is_absolute() ? rel : (fs::path(base_dir) / p).lexically_normal().string();
@@ -85,6 +106,8 @@ Scenario parseScenario(const json& doc, const std::string& path) {
       }
     }
     s.model = model::loadUrdfFile(resolve(base, string(robot, "urdf", "robot")), packages);
+    if (robot.contains("acceleration_limits"))
+      applyAccelerationLimits(robot["acceleration_limits"], s.model, "robot.acceleration_limits");
     if (robot.contains("capsules")) {
       s.collision.capsules = collision::loadCapsuleFile(resolve(base, string(robot, "capsules", "robot")), s.model);
     } else {

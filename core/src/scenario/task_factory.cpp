@@ -99,7 +99,8 @@ void applyCollision(tasks::CollisionAvoidanceTask& t, const json& p, const std::
   o.self_pairs = boolOr(p, "self", o.self_pairs, where);
   o.object_pairs = boolOr(p, "objects", o.object_pairs, where);
   o.use_object_velocity = boolOr(p, "object_velocity", o.use_object_velocity, where);
-  t.setOptions(o);
+  o.braking_share = numberOr(p, "braking_share", o.braking_share, where);
+  if (!t.setOptions(o)) throw std::invalid_argument(where + ".braking_share: must be in (0, 1]");
 }
 
 void applyMultiPoint(tasks::MultiPointTask& t, const json& p, const std::string& where) {
@@ -126,6 +127,10 @@ void apply(tasks::Task& task, const json& p, const controller::Controller& c, co
   const double damping = numberOr(p, "damping", task.damping(), where);
   if (gain < 0.0) throw std::invalid_argument(where + ".gain: must be >= 0");
   if (damping < 0.0) throw std::invalid_argument(where + ".damping: must be >= 0");
+  const double max_speed = numberOr(p, "max_speed", task.maxSpeed(), where);
+  const double max_angular_speed = numberOr(p, "max_angular_speed", task.maxAngularSpeed(), where);
+  if (!(max_speed > 0.0)) throw std::invalid_argument(where + ".max_speed: must be > 0 [m/s]");
+  if (!(max_angular_speed > 0.0)) throw std::invalid_argument(where + ".max_angular_speed: must be > 0 [rad/s]");
   // Each type-specific setter validates all its fields before it changes anything.
   if (auto* f = dynamic_cast<tasks::FrameTask*>(&task)) applyFrame(*f, p, where);
   else if (auto* g = dynamic_cast<tasks::GazeTask*>(&task)) applyGaze(*g, p, where);
@@ -135,6 +140,7 @@ void apply(tasks::Task& task, const json& p, const controller::Controller& c, co
   else if (auto* mp = dynamic_cast<tasks::MultiPointTask*>(&task)) applyMultiPoint(*mp, p, where);
   task.setGain(gain);
   task.setDamping(damping);
+  task.setSpeedLimits(max_speed, max_angular_speed);
 }
 
 }  // namespace
@@ -205,9 +211,12 @@ json describeTask(const tasks::Task& task, const model::RobotModel& model) {
     if (f->mode() != tasks::FrameTask::Mode::Orientation) target["position"] = toJson(f->targetPosition());
     if (f->mode() != tasks::FrameTask::Mode::Position) target["orientation"] = toJson(f->targetOrientation());
     j["target"] = target;
+    j["max_speed"] = f->maxSpeed();
+    j["max_angular_speed"] = f->maxAngularSpeed();
   } else if (const auto* g = dynamic_cast<const tasks::GazeTask*>(&task)) {
     j["link"] = model.links[static_cast<std::size_t>(g->link())].name;
     j["target"] = toJson(g->target());
+    j["max_angular_speed"] = g->maxAngularSpeed();
   } else if (const auto* mp = dynamic_cast<const tasks::MultiPointTask*>(&task)) {
     json points = json::array();
     for (int i = 0; i < static_cast<int>(mp->points().size()); ++i) {
@@ -216,10 +225,12 @@ json describeTask(const tasks::Task& task, const model::RobotModel& model) {
                         {"target", mp->hasTarget(i) ? toJson(mp->target(i)) : json(nullptr)}});
     }
     j["points"] = points;
+    j["max_speed"] = mp->maxSpeed();
   } else if (const auto* co = dynamic_cast<const tasks::CollisionAvoidanceTask*>(&task)) {
     j["self"] = co->options().self_pairs;
     j["objects"] = co->options().object_pairs;
     j["object_velocity"] = co->options().use_object_velocity;
+    j["braking_share"] = co->options().braking_share;
   } else if (const auto* jl = dynamic_cast<const tasks::JointLimitTask*>(&task)) {
     j["velocity_scale"] = jl->velocityScale();
   }

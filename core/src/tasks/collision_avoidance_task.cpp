@@ -1,8 +1,13 @@
 #include "capstack/tasks/collision_avoidance_task.hpp"
 
+#include <cmath>
 #include <limits>
 
 namespace capstack::tasks {
+
+// The share of a row's one-tick reach that the bound may demand: the joints' windows are shared
+// with the other rows and cut by velocity and position limits.
+constexpr double kReachShare = 0.9;
 
 CollisionAvoidanceTask::CollisionAvoidanceTask(std::string name, const model::RobotModel& model,
                                                const collision::CollisionMatrix& collisions, Options options)
@@ -20,9 +25,11 @@ void CollisionAvoidanceTask::selectPairs(const std::vector<collision::Pair>& all
   row_pair_.assign(pairs_.size(), -1);
 }
 
-void CollisionAvoidanceTask::setOptions(const Options& o) {
+bool CollisionAvoidanceTask::setOptions(const Options& o) {
+  if (!(o.braking_share > 0.0 && o.braking_share <= 1.0)) return false;
   options_ = o;
   selectPairs(*all_pairs_);  // a collision matrix's pair list never changes after construction
+  return true;
 }
 
 void CollisionAvoidanceTask::prepare(TaskContext& ctx) {
@@ -49,14 +56,25 @@ int CollisionAvoidanceTask::addRows(TaskContext& ctx, solver::Level& level) {
     const collision::Pair& pair = (*all_pairs_)[static_cast<std::size_t>(k)];
     kinematics::pointJacobianLinear(ctx.model, ctx.kin, capsules[static_cast<std::size_t>(pair.a)].link, r.p_WA, Ja_);
     row_.noalias() = r.nhat_BA_W.transpose() * Ja_;
-    double bound = -p.epsilon * (r.distance - p.d_s) / (p.d_i - p.d_s);
+    double v_B = 0.0;
     if (pair.isObjectPair()) {
-      if (options_.use_object_velocity)
-        bound += r.nhat_BA_W.dot(ctx.collisions.objects()[static_cast<std::size_t>(pair.object)].v_WO);
+      if (options_.use_object_velocity) v_B = r.nhat_BA_W.dot(ctx.collisions.objects()[static_cast<std::size_t>(pair.object)].v_WO);
     } else {
       kinematics::pointJacobianLinear(ctx.model, ctx.kin, capsules[static_cast<std::size_t>(pair.b)].link, r.p_WB, Jb_);
       row_.noalias() -= r.nhat_BA_W.transpose() * Jb_;
     }
+    const double gap = r.distance - p.d_s;
+    // How fast the joints' acceleration limits let this row's value change: Σ |rowᵢ| a_max,ᵢ.
+    const double capacity = row_.cwiseAbs().dot(ctx.model.a_max.transpose());
+    double approach = p.epsilon * gap / (p.d_i - p.d_s);  // the damper; negative below d_s
+    if (gap > 0.0) {
+      const double a = options_.braking_share * capacity;
+      approach = std::min(approach, -a * ctx.dt + std::sqrt(a * a * ctx.dt * ctx.dt + 2.0 * a * gap));
+    }
+    // Never ask for more than this tick can deliver: a pair closing too fast (an obstacle that
+    // appeared, a pair inside d_s) brakes as hard as the joints allow instead of making the level
+    // infeasible. The last tick's command met its own bounds, so this one is reachable from it.
+    const double bound = std::min(-approach + v_B, row_.dot(ctx.qdot) + kReachShare * capacity * ctx.dt);
     if (level.addRow(row_, bound, solver::kInf) < 0) break;
     row_pair_[static_cast<std::size_t>(rows_++)] = k;
   }

@@ -60,12 +60,13 @@ void FrameTask::prepare(TaskContext& ctx) {
 
 int FrameTask::addRows(TaskContext& ctx, solver::Level& level) {
   kinematics::pointJacobian(ctx.model, ctx.kin, link_, X_WF_.translation(), J_);
+  const Eigen::Vector3d v_ref = v_target_ + saturate(gain_ * e_pos_, max_speed_);
+  const Eigen::Vector3d w_ref = w_target_ + saturate(gain_ * e_rot_, max_angular_speed_);
   int rows = 0;
   for (int r = 0; r < 6; ++r) {
     if ((r < 3 && mode_ == Mode::Orientation) || (r >= 3 && mode_ == Mode::Position)) continue;
     row_ = J_.row(r);
-    const double rhs = r < 3 ? gain_ * e_pos_[r] + v_target_[r] : gain_ * e_rot_[r - 3] + w_target_[r - 3];
-    rows += level.addEquality(row_, rhs) >= 0;
+    rows += level.addEquality(row_, r < 3 ? v_ref[r] : w_ref[r - 3]) >= 0;
   }
   return rows;
 }

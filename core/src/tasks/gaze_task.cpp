@@ -41,7 +41,7 @@ int GazeTask::addRows(TaskContext& ctx, solver::Level& level) {
   const Eigen::Matrix3d P = (Eigen::Matrix3d::Identity() - v_ * v_.transpose()) / std::max(rho_, 1e-6);
   G_.noalias() = S_u * J_.bottomRows<3>();
   G_.noalias() -= P * J_.topRows<3>();
-  const Eigen::Vector3d rhs = -gain_ * (v_ - u_);
+  const Eigen::Vector3d rhs = saturate(-gain_ * (v_ - u_), max_angular_speed_);  // u̇ of the axis, ~rad/s
   int rows = 0;
   for (int r = 0; r < 3; ++r) {
     row_ = G_.row(r);

@@ -1,5 +1,6 @@
 #include "capstack/tasks/joint_tasks.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace capstack::tasks {
@@ -16,22 +17,36 @@ bool JointLimitTask::setVelocityScale(double s) {
   return true;
 }
 
+namespace {
+
+// The largest speed towards a limit `room` ≥ 0 away from which the joint still stops before it,
+// braking at a per tick of dt: v Δt + v²/(2a) ≤ room (the left Riemann sum of the braking ramp
+// is at most v Δt longer than its integral v²/(2a)).
+double brakingSpeed(double room, double a, double dt) {
+  return -a * dt + std::sqrt(a * a * dt * dt + 2.0 * a * std::max(room, 0.0));
+}
+
+}  // namespace
+
 void JointLimitTask::prepare(TaskContext& ctx) {
   const double k = std::max(gain_, 1.0);
   error_ = 0.0;
   for (Eigen::Index i = 0; i < lower_.size(); ++i) {
     const double q = ctx.q[i];
     const double vmax = velocity_scale_ * ctx.model.v_max[i];
-    double lo = std::max((ctx.model.q_lower[i] - q) / (k * ctx.dt), -vmax);
-    double hi = std::min((ctx.model.q_upper[i] - q) / (k * ctx.dt), vmax);
+    const double amax = ctx.model.a_max[i];
+    const double room_up = ctx.model.q_upper[i] - q, room_down = q - ctx.model.q_lower[i];
+    double lo = std::max({-room_down / (k * ctx.dt), -vmax, -brakingSpeed(room_down, amax, ctx.dt)});
+    double hi = std::min({room_up / (k * ctx.dt), vmax, brakingSpeed(room_up, amax, ctx.dt)});
     // Beyond a limit both bounds move back inside; keep them ordered.
     if (lo > hi) {
-      if (q > ctx.model.q_upper[i]) lo = hi;
+      if (room_up < 0.0) lo = hi;
       else hi = lo;
     }
-    lower_[i] = lo;
-    upper_[i] = hi;
-    error_ = std::max({error_, ctx.model.q_lower[i] - q, q - ctx.model.q_upper[i]});
+    const double step = amax * ctx.dt, prev = ctx.qdot[i];
+    lower_[i] = std::clamp(lo, prev - step, prev + step);
+    upper_[i] = std::clamp(hi, prev - step, prev + step);
+    error_ = std::max({error_, -room_down, -room_up});
   }
 }
 

@@ -60,7 +60,7 @@ int MultiPointTask::addRows(TaskContext& ctx, solver::Level& level) {
     if (has_target_[i] == 0 || points_[i].weight == 0.0) continue;
     kinematics::pointJacobianLinear(ctx.model, ctx.kin, points_[i].link, current_[i], J_);
     const double w = points_[i].weight;
-    const Eigen::Vector3d rhs = w * (gain_ * (targets_[i] - current_[i]) + velocities_[i]);
+    const Eigen::Vector3d rhs = w * (velocities_[i] + saturate(gain_ * (targets_[i] - current_[i]), max_speed_));
     for (int r = 0; r < 3; ++r) {
       row_ = w * J_.row(r);
       rows += level.addEquality(row_, rhs[r]) >= 0;

@@ -16,4 +16,11 @@ bool Task::setDamping(double mu) {
   return true;
 }
 
+bool Task::setSpeedLimits(double linear, double angular) {
+  if (!(linear > 0.0) || !(angular > 0.0)) return false;
+  max_speed_ = linear;
+  max_angular_speed_ = angular;
+  return true;
+}
+
 }  // namespace capstack::tasks

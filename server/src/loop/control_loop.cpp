@@ -229,7 +229,8 @@ void ControlLoop::rebuildModelDocument() {
                       {"index", i},
                       {"lower", lim(m.q_lower[i])},
                       {"upper", lim(m.q_upper[i])},
-                      {"velocity", lim(m.v_max[i])}});
+                      {"velocity", lim(m.v_max[i])},
+                      {"acceleration", lim(m.a_max[i])}});
   }
   json links = json::array();
   for (const auto& l : m.links) {
@@ -305,7 +306,7 @@ void ControlLoop::run() {
     checkLease(woke);
     checkObjects(woke);
     checkTracked(woke);
-    if (robot_->read(q_measured_)) controller_->setConfiguration(q_measured_);
+    if (robot_->read(q_measured_)) controller_->setMeasuredConfiguration(q_measured_);
     controller_->setHold(estop_ || watchdog_hold_);
     const auto& report = controller_->tick(period_);
     robot_->write(controller_->q(), controller_->qdot());
@@ -665,7 +666,7 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
 void ControlLoop::sizeSnapshot(Snapshot& s) {
   const auto& c = *controller_;
   const auto& cm = c.collisions();
-  s.q = c.q();
+  s.q = c.tickConfiguration();
   s.qdot = c.qdot();
   s.capsules.resize(cm.capsules().size());
   s.links.resize(c.model().links.size());
@@ -718,7 +719,9 @@ void ControlLoop::fillSnapshot(Snapshot& s, double jitter) {
   s.watchdog = watchdog_hold_;
   s.operator_session = operator_;
   s.timing = report.timing;
-  s.q = c.q();
+  // One instant: the configuration the tick's kinematics, capsules and pairs were computed at, and
+  // the velocity commanded there (c.q() is already the next tick's configuration).
+  s.q = c.tickConfiguration();
   s.qdot = c.qdot();
   for (std::size_t i = 0; i < s.capsules.size(); ++i) {
     auto& v = s.capsules[i];

@@ -2,6 +2,9 @@
 // The controller: owns the model, the collision matrix, the stack and the solver, and runs one
 // control tick: kinematics → collision update → task preparation (errors, closest points, lazily)
 // → rows → hierarchical solve → q += q̇ Δt → clamp to the joint limits (last line of defence).
+// The commanded q̇ is continuous: the joint-limit task bounds |q̇ − q̇_prev| ≤ a_max Δt, so the
+// tasks see the previous command in their context. A hold (e-stop, watchdog, failed solve) is
+// the one exception: it commands q̇ = 0 at once.
 // tick() neither allocates nor throws once the stack is unchanged since the previous tick (an
 // edited stack re-sizes the solver on the next tick, which allocates once).
 
@@ -69,8 +72,16 @@ class Controller {
 
   // Set q (size nq, finite; clamped into the limits) and refresh kinematics. False on bad input.
   bool setConfiguration(const Eigen::VectorXd& q);
+  // A measured configuration (a robot driver's joint positions) for the next tick. Unlike
+  // setConfiguration it keeps the last command q̇, so the acceleration bounds stay continuous.
+  // No allocation; false on bad input.
+  bool setMeasuredConfiguration(const Eigen::VectorXd& q);
+  // After a tick: q is the configuration for the next tick (q_tick + q̇ Δt, clamped), q̇ the command.
   const Eigen::VectorXd& q() const { return q_; }
   const Eigen::VectorXd& qdot() const { return qdot_; }
+  // The configuration the last tick's kinematics, collision results and rows describe: what a
+  // consumer needs beside them to see one instant (q() has already moved on by q̇ Δt).
+  const Eigen::VectorXd& tickConfiguration() const { return q_tick_; }
   const kinematics::KinematicsData& kinematics() const { return kin_; }
   // The home configuration (reset target, posture reference "home"); the neutral one by default.
   bool setHome(const Eigen::VectorXd& q);
@@ -100,7 +111,7 @@ class Controller {
   solver::HqpSolution solution_;
   std::vector<TaskRows> task_rows_;
   std::uint64_t sized_for_version_ = ~std::uint64_t{0};
-  Eigen::VectorXd q_, qdot_, home_;
+  Eigen::VectorXd q_, qdot_, home_, q_tick_;
   bool hold_ = false;
   TickReport report_;
 };

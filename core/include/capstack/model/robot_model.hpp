@@ -53,6 +53,10 @@ class ModelError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Default joint acceleration limits: a typical arm joint brakes from 2.5 rad/s in 0.125 s.
+inline constexpr double kDefaultAcceleration = 20.0;       // [rad/s²]
+inline constexpr double kDefaultLinearAcceleration = 5.0;  // [m/s²]
+
 struct RobotModel {
   std::string name;
   std::string source;  // file path or "<string>", used in messages
@@ -67,6 +71,9 @@ struct RobotModel {
   std::vector<int> q_joint;        // q index -> joint index
   Eigen::VectorXd q_lower, q_upper;  // [rad] or [m]; ±infinity for continuous joints
   Eigen::VectorXd v_max;             // [rad/s] or [m/s]; +infinity when the URDF gives none
+  // [rad/s²] or [m/s²]. URDF has no acceleration limits: the loader sets kDefaultAcceleration
+  // (revolute/continuous) or kDefaultLinearAcceleration (prismatic); a scenario may override them.
+  Eigen::VectorXd a_max;
 
   // For every link, the joints between it and the root that move it (q_index >= 0), root first.
   std::vector<std::vector<int>> support;

@@ -1,11 +1,20 @@
 #pragma once
 // Tasks in joint space.
 //
-// JointLimitTask (thesis eq. 5.4 and 5.5): one double bound per joint,
-//   max((q_min − q)/(k Δt), −q̇_max) ≤ q̇ ≤ min((q_max − q)/(k Δt), q̇_max)
-// with k ≥ 1 in the denominator (k = 1 may reach a limit in one tick; larger k approaches it
-// more slowly). Outside the limits the bounds point back inside. Joints without finite limits are
-// only velocity-clamped.
+// JointLimitTask: one double bound per joint that keeps position, velocity and acceleration
+// limits together and stays feasible (viable) tick after tick:
+//   position (thesis eq. 5.4 and 5.5):  (q_min − q)/(k Δt) ≤ q̇ ≤ (q_max − q)/(k Δt), k ≥ 1
+//   velocity:                           |q̇| ≤ s·q̇_max
+//   braking (viability, after Del Prete, RA-L 2018): the joint can still stop before its limit
+//   at a_max:  q̇ Δt + q̇²/(2 a_max) ≤ q_max − q, i.e.
+//       q̇ ≤ −a_max Δt + sqrt(a_max² Δt² + 2 a_max (q_max − q))        (and mirrored below)
+//   acceleration:  q̇_prev − a_max Δt ≤ q̇ ≤ q̇_prev + a_max Δt
+// The first three give an interval that the last one clips: when they disagree (after a reset, a
+// hold or a limit changed at run time) the acceleration limit wins and the joint brakes towards
+// the interval at a_max. From a state that met the bounds, the braking bound of the next tick is
+// reachable within a_max Δt, so the intervals never become empty. Outside the position limits the
+// position bounds point back inside. Joints without finite limits get velocity and acceleration
+// bounds only.
 //
 // PostureTask (thesis eq. 5.6, the lowest level): W q̇ = W k (q_ref − q) with diagonal weights W;
 // with k = 0 it is the thesis's joint weighting W q̇ = 0, minimising weighted joint speed.

@@ -21,8 +21,12 @@ struct TaskContext {
   const kinematics::KinematicsData& kin;
   collision::CollisionMatrix& collisions;
   const Eigen::VectorXd& q;
-  double dt;  // control period [s], > 0
+  const Eigen::VectorXd& qdot;  // the previous tick's command (zero after a hold or a reset)
+  double dt;                    // control period [s], > 0
 };
+
+inline constexpr double kDefaultMaxSpeed = 1.0;         // [m/s], a brisk human hand
+inline constexpr double kDefaultMaxAngularSpeed = 2.0;  // [rad/s]
 
 class Task {
  public:
@@ -52,10 +56,28 @@ class Task {
   double damping() const { return damping_; }
   bool setDamping(double mu);
 
+  // Bounds on the feedback term  k e  of the task-space reference  v* + k e  of the tasks that
+  // have one (position, orientation, pose, multi-point, gaze): its linear part is scaled down to
+  // at most max_speed [m/s], its angular part to max_angular_speed [rad/s], keeping the
+  // direction. A target far away or inside an obstacle then asks for a bounded speed instead of
+  // k times its distance; a feed-forward velocity v*, a speed the client asked for, is added as
+  // it is, so a target moving at a known velocity is tracked without lag.
+  // setSpeedLimits rejects values ≤ 0 or NaN; +infinity means no limit.
+  double maxSpeed() const { return max_speed_; }
+  double maxAngularSpeed() const { return max_angular_speed_; }
+  bool setSpeedLimits(double linear, double angular);
+
  protected:
+  static Eigen::Vector3d saturate(const Eigen::Vector3d& v, double limit) {
+    const double n = v.norm();
+    return n > limit ? Eigen::Vector3d(v * (limit / n)) : v;
+  }
+
   double error_ = 0.0;
   double gain_ = 1.0;
   double damping_ = 0.0;
+  double max_speed_ = kDefaultMaxSpeed;
+  double max_angular_speed_ = kDefaultMaxAngularSpeed;
 
  private:
   std::string name_;
