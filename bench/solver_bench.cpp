@@ -9,7 +9,8 @@
 //    variables; level 0: 22 bounds ±1; level 1: 30 random one-sided inequalities; level 2: two
 //    6-row equality tasks; level 3: 22-row posture equality. Undamped (exact) levels.
 // Each solve is timed individually; counters report the median and p99 in µs (the ratios printed
-// at the end use the medians). Before each solve the next problem is copied into one live problem
+// at the end use the medians), iterations per solve (mean and max) and cap_hits_per_1k (solves
+// per 1000 that reached max_iterations and were retried cold). Before each solve the next problem is copied into one live problem
 // outside the timed call, as a controller's tasks write their rows into the same problem every
 // tick: the solver reads rows that are in cache, not the 34 MB of recorded problems (read in
 // place, they cost the anchor solve ~1.6 µs of cache misses). Not PauseTiming(): its system calls
@@ -120,7 +121,8 @@ void runSolver(benchmark::State& state, const std::vector<HqpProblem>& seq, bool
   std::vector<double> us;
   us.reserve(1 << 20);
   std::size_t t = 0;
-  long iters = 0, solves = 0, failures = 0;
+  long iters = 0, solves = 0, failures = 0, cap_hits = 0;
+  int max_iters = 0;
   HqpProblem live = seq[0];
   for (auto _ : state) {
     live.levels = seq[t].levels;
@@ -130,6 +132,9 @@ void runSolver(benchmark::State& state, const std::vector<HqpProblem>& seq, bool
     benchmark::DoNotOptimize(sol.x.data());
     if (us.size() < us.capacity()) us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
     iters += sol.iterations;
+    max_iters = std::max(max_iters, sol.iterations);
+    // A warm solve that reached the cap was retried cold (its iterations count both runs).
+    cap_hits += sol.iterations >= solver.options().max_iterations;
     ++solves;
     failures += st != Status::Solved;
     t = (t + 1) % seq.size();
@@ -137,6 +142,8 @@ void runSolver(benchmark::State& state, const std::vector<HqpProblem>& seq, bool
   reportTimes(state, us);
   state.counters["iters_per_solve"] = static_cast<double>(iters) / static_cast<double>(std::max(1L, solves));
   state.counters["failures"] = static_cast<double>(failures);
+  state.counters["max_iters"] = max_iters;
+  state.counters["cap_hits_per_1k"] = 1000.0 * static_cast<double>(cap_hits) / static_cast<double>(std::max(1L, solves));
 }
 
 // The reference solves every problem from scratch (it has no warm start). `failures`: problems
