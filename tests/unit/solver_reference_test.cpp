@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <random>
 
@@ -34,12 +35,13 @@ void expectAgree(const HqpProblem& p, const HqpSolution& sol, const std::string&
   EXPECT_LE((sol.x - ref.x).norm(), 1e-5 * std::max(1.0, ref.x.norm())) << what;
 }
 
-// The demo stack is numerically harder: collision rows and joint bounds can form thin wedges in
-// which a violation at the feasibility tolerance (1e-9) of an upper level buys a visibly better
-// lower level, and the reference (exact to 1e-10 on upper levels, and unable to follow a wedge
-// whose direction is below its dependence threshold) then reports infeasibility. So here: the
-// reference must solve most ticks; on those, the constraint levels are satisfied by both, the
-// first task level agrees, and no lower task level of the solver is more than 3 % worse.
+// The demo stack with a ball, as the controller poses it: joint bounds that carry the
+// acceleration window, collision rows that never ask for more than a tick can deliver. The
+// reference must solve most ticks; on those, the constraint levels are satisfied by both and
+// every task level agrees within 1e-6 relative (docs/solver.md, "Conditioning"). Before the
+// acceleration-limited rows (main of 2026-12-17) only the first task level met 1e-6; lower ones
+// needed a 3 % slack: velocity bounds and collision rows formed thin wedges in which a violation
+// at the feasibility tolerance of an upper level bought a visibly better lower level.
 TEST(SolverReference, DemoStackOverControlTicks) {
   auto c = scenario::buildController(test::demoScenario());
   Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
@@ -49,11 +51,13 @@ TEST(SolverReference, DemoStackOverControlTicks) {
   auto& right = test::frameTask(*c, "right_wrist");
   int sampled = 0, compared = 0, with_collision_rows = 0;
   double worst_excess = 0.0;  // largest relative excess of a task level over the reference
+  int max_iterations = 0;     // of any tick's solve (a warm solve at the cap is retried cold)
   for (int k = 0; k < 3000; ++k) {
     const double t = k * 0.002;
     left.setTargetPosition({0.3 + 0.1 * std::sin(0.7 * t), 0.1 - 0.35 * std::sin(0.5 * t), 1.1});
     right.setTargetPosition({0.3 + 0.1 * std::cos(0.7 * t), -0.1 + 0.35 * std::sin(0.5 * t), 1.05});
     c->tick(0.002);
+    max_iterations = std::max(max_iterations, c->solution().iterations);
     if (k % 10 != 0) continue;
     ++sampled;
     const auto& p = c->problem();
@@ -69,14 +73,15 @@ TEST(SolverReference, DemoStackOverControlTicks) {
     }
     for (std::size_t l = 2; l < p.levels.size(); ++l) {
       const double a = sol.levels[l].residual_norm, b = ref.residual_norm[l];
-      // The first task level sits on the constraint levels only and must agree closely; lower
-      // levels inherit the wedge sensitivity above (observed: within 1 % of the reference).
-      const double slack = l == 2 ? 1e-6 : 0.03;
-      EXPECT_LE(a * a, b * b + slack * std::max(1.0, b * b)) << "tick " << k << " level " << l;
+      EXPECT_LE(a * a, b * b + 1e-6 * std::max(1.0, b * b)) << "tick " << k << " level " << l;
       worst_excess = std::max(worst_excess, (a * a - b * b) / std::max(1.0, b * b));
     }
   }
-  std::printf("compared %d of %d ticks; worst relative excess of a task level %.3g\n", compared, sampled, worst_excess);
+  std::printf("compared %d of %d ticks; worst relative excess of a task level %.3g; at most %d iterations per solve\n",
+              compared, sampled, worst_excess, max_iterations);
+  // No solve of the 3000 ticks reaches the controller's iteration cap (docs/solver.md,
+  // "Conditioning on near-degenerate ticks": a row the working set cannot hold used to cycle).
+  EXPECT_LT(max_iterations, controller::ControllerOptions{}.solver.max_iterations);
   EXPECT_EQ(sampled, 300);
   EXPECT_GE(compared, sampled / 2) << "the reference failed on too many ticks";
   EXPECT_GT(with_collision_rows, 50);  // the comparison covers active collision levels
