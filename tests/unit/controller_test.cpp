@@ -1,11 +1,15 @@
 // The stack's run-time edits and the controller tick on the demo robot.
 #include "capstack/controller/controller.hpp"
+#include "capstack/controller/motion_stats.hpp"
 #include "capstack/scenario/task_factory.hpp"
 #include "capstack/tasks/joint_tasks.hpp"
 #include "demo_controller.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
 
 using namespace capstack;
 using ::testing::HasSubstr;
@@ -168,4 +172,122 @@ TEST(Controller, OrientationAndPoseTasksConverge) {
   for (int i = 0; i < 2000; ++i) c->tick(0.002);
   EXPECT_LT(pose.error(), 2e-3);
   EXPECT_LT(Eigen::Quaterniond(pose.current().linear()).angularDistance(q_target), 2e-3);
+}
+
+// Speed limits and the braking share are validated like every other field.
+TEST(TaskFactory, MotionLimitsAreValidated) {
+  auto c = scenario::buildController(test::demoScenario());
+  auto make = [&](const json& spec) { return errorOf([&] { scenario::makeTask(spec, *c); }); };
+  const json pos = {{"name", "x"}, {"type", "position"}, {"link", "arm_left_tool_link"}};
+  json bad = pos;
+  bad["max_speed"] = 0.0;
+  EXPECT_THAT(make(bad), HasSubstr("max_speed: must be > 0"));
+  bad = pos;
+  bad["max_angular_speed"] = -1.0;
+  EXPECT_THAT(make(bad), HasSubstr("max_angular_speed: must be > 0"));
+  EXPECT_THAT(make({{"name", "x"}, {"type", "collision"}, {"braking_share", 1.5}}), HasSubstr("braking_share: must be in (0, 1]"));
+  json good = pos;
+  good["max_speed"] = 0.25;
+  const auto t = scenario::makeTask(good, *c);
+  EXPECT_DOUBLE_EQ(t->maxSpeed(), 0.25);
+  EXPECT_DOUBLE_EQ(scenario::describeTask(*t, c->model())["max_speed"].get<double>(), 0.25);
+  const auto col = scenario::makeTask({{"name", "x"}, {"type", "collision"}, {"braking_share", 0.3}}, *c);
+  EXPECT_DOUBLE_EQ(scenario::describeTask(*col, c->model())["braking_share"].get<double>(), 0.3);
+}
+
+// robot.acceleration_limits: one number, or a default and per-joint values; errors name the field.
+TEST(Scenario, AccelerationLimits) {
+  json doc = json::parse(std::ifstream(test::sourcePath("models/reemh/scenario.json")));
+  const std::string path = test::sourcePath("models/reemh/scenario.json");
+  EXPECT_TRUE((scenario::parseScenario(doc, path).model.a_max.array() == model::kDefaultAcceleration).all());
+  doc["robot"]["acceleration_limits"] = 12.5;
+  EXPECT_TRUE((scenario::parseScenario(doc, path).model.a_max.array() == 12.5).all());
+  doc["robot"]["acceleration_limits"] = {{"default", 15.0}, {"torso_1_joint", 4.0}};
+  const auto m = scenario::parseScenario(doc, path).model;
+  EXPECT_DOUBLE_EQ(m.a_max[m.qIndex("torso_1_joint")], 4.0);
+  EXPECT_DOUBLE_EQ(m.a_max[m.qIndex("arm_left_1_joint")], 15.0);
+  auto error = [&](const json& limits) {
+    doc["robot"]["acceleration_limits"] = limits;
+    try {
+      scenario::parseScenario(doc, path);
+    } catch (const model::ModelError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_THAT(error({{"no_joint", 3.0}}), HasSubstr("robot.acceleration_limits: unknown joint 'no_joint'"));
+  EXPECT_THAT(error({{"torso_1_joint", -3.0}}), HasSubstr("robot.acceleration_limits.torso_1_joint: must be > 0"));
+  EXPECT_THAT(error("fast"), HasSubstr("robot.acceleration_limits"));
+}
+
+// A posture reference far beyond a joint's upper limit, the joint at full speed towards it: with
+// the last-line clamp switched off the joint still stops inside its limit, and no tick changes its
+// velocity by more than a_max Δt (the braking bound keeps it viable).
+TEST(JointLimits, BrakingBoundStopsBeforeTheLimitWithinTheAccelerationLimit) {
+  scenario::Scenario s = test::demoScenario();
+  s.stack = json::array({json::array({{{"name", "joint_limits"}, {"type", "joint_limits"}}}),
+                         json::array({{{"name", "posture"}, {"type", "posture"}, {"gain", 50}}})});
+  controller::ControllerOptions options;
+  options.clamp_to_limits = false;
+  auto c = scenario::buildController(s, options);
+  const auto& m = c->model();
+  const int j = m.qIndex("arm_left_1_joint");
+  Eigen::VectorXd ref = c->q();
+  ref[j] = m.q_upper[j] + 5.0;
+  auto* posture = dynamic_cast<tasks::PostureTask*>(c->stack().find("posture"));
+  ASSERT_NE(posture, nullptr);
+  ASSERT_TRUE(posture->setReference(ref));
+  constexpr double dt = 0.002;
+  double prev = 0.0, top_speed = 0.0, worst_step = 0.0;
+  for (int k = 0; k < 2000; ++k) {
+    c->tick(dt);
+    const double v = c->qdot()[j];
+    top_speed = std::max(top_speed, v);
+    worst_step = std::max(worst_step, std::abs(v - prev));
+    prev = v;
+    ASSERT_LE(c->q()[j], m.q_upper[j] + 1e-12) << "tick " << k;
+  }
+  EXPECT_NEAR(top_speed, m.v_max[j], 1e-9) << "the joint reached its velocity limit on the way";
+  EXPECT_LE(worst_step, m.a_max[j] * dt + 1e-12);
+  EXPECT_LT(std::abs(c->qdot()[j]), 1e-9) << "at rest at the limit";
+  EXPECT_GT(c->q()[j], m.q_upper[j] - 1e-3);
+}
+
+// The tick's configuration is the one its kinematics describe; a measured configuration keeps the
+// last command (the acceleration bounds start from it), a reset does not.
+TEST(Controller, TickConfigurationAndMeasuredState) {
+  auto c = scenario::buildController(test::demoScenario());
+  auto& left = test::frameTask(*c, "left_wrist");
+  left.setTargetPosition(left.current().translation() + Eigen::Vector3d(0.0, 0.0, 0.2));
+  for (int k = 0; k < 50; ++k) c->tick(0.002);
+  kinematics::KinematicsData kin(c->model());
+  kinematics::forwardKinematics(c->model(), kin, c->tickConfiguration());
+  for (std::size_t l = 0; l < kin.X_WL.size(); ++l) EXPECT_TRUE(kin.X_WL[l].isApprox(c->kinematics().X_WL[l], 1e-14));
+  EXPECT_GT((c->q() - c->tickConfiguration()).norm(), 0.0) << "q() moved on by q̇ Δt";
+  const Eigen::VectorXd qdot = c->qdot();
+  ASSERT_GT(qdot.norm(), 0.1);
+  EXPECT_TRUE(c->setMeasuredConfiguration(c->q()));
+  EXPECT_EQ(c->qdot(), qdot);
+  c->tick(0.002);
+  EXPECT_LE((c->qdot() - qdot).cwiseAbs().maxCoeff(), model::kDefaultAcceleration * 0.002 + 1e-12);
+  EXPECT_FALSE(c->setMeasuredConfiguration(Eigen::VectorXd::Constant(c->model().nq, NAN)));
+  c->setConfiguration(c->q());
+  EXPECT_EQ(c->qdot().norm(), 0.0);
+}
+
+// The servo's view of a command stream: the largest |q̈| and reversals above the threshold.
+TEST(MotionStats, CountsChatterAndAcceleration) {
+  controller::MotionStats stats(Eigen::VectorXd::Constant(2, 10.0));
+  Eigen::VectorXd v(2);
+  v << 1.0, 0.0;
+  stats.observe(v, 0.01);  // from rest: 100 rad/s² on joint 0
+  v << -1.0, 0.3;
+  stats.observe(v, 0.01);  // a reversal above 0.5 rad/s on both sides: chatter
+  v << -0.9, -0.3;
+  stats.observe(v, 0.01);  // joint 1 reverses below the threshold: no chatter
+  EXPECT_EQ(stats.ticks(), 3u);
+  EXPECT_EQ(stats.chatterTicks(), 1u);
+  EXPECT_DOUBLE_EQ(stats.maxAcceleration(), 200.0);
+  EXPECT_EQ(stats.maxAccelerationJoint(), 0);
+  EXPECT_DOUBLE_EQ(stats.maxAccelerationRatio(), 20.0);
 }

@@ -13,6 +13,10 @@
 // closes at a deceleration a: v Δt + v²/(2a) ≤ d − d_s. a is the share κ (braking_share) of what
 // the joints' acceleration limits allow this pair this tick, a = κ Σᵢ |rowᵢ| a_max,ᵢ: the
 // damper never asks for a stop that the acceleration-limited joints cannot make, whatever ε is.
+// Nor does a row ask for more than one tick can deliver: its bound is capped at the row's value
+// under the last command plus 0.9 of its one-tick reach Σᵢ |rowᵢ| a_max,ᵢ Δt, so a pair that is
+// closing too fast or is inside d_s brakes (or separates) as hard as the joints allow, and the
+// level stays feasible instead of being solved in least squares.
 // The obstacle term nᵀ v_B is what keeps a static arm from being hit by a moving obstacle.
 
 #include "capstack/tasks/task.hpp"

@@ -11,8 +11,9 @@
 //   acceleration:  q̇_prev − a_max Δt ≤ q̇ ≤ q̇_prev + a_max Δt
 // The first three give an interval that the last one clips: when they disagree (after a reset, a
 // hold or a limit changed at run time) the acceleration limit wins and the joint brakes towards
-// the interval at a_max. From a state that met the bounds, the braking bound of the next tick is
-// reachable within a_max Δt, so the intervals never become empty. Outside the position limits the
+// the interval at a_max (the bounds are never empty). From a state that met the braking bound,
+// the next tick's braking bound is always within a_max Δt, so braking never has to give way.
+// Outside the position limits the
 // position bounds point back inside. Joints without finite limits get velocity and acceleration
 // bounds only.
 //
