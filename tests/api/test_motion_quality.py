@@ -604,6 +604,12 @@ class MotionTorsoHoldTest(MotionCase):
             result["frames"], result["start"], result["slots"] = await self.drive(targets, HOLD_SECONDS)
         self.run_async(body())
         self.check("TorsoHold", result["frames"], result["start"], result["slots"], settle_from=result["start"] + SETTLE_AFTER)
+        # The server's own count of chatter ticks (every tick, not only the streamed ones) agrees.
+        status, _, raw = self.server.get("/metrics")
+        self.assertEqual(status, 200)
+        chatter = [line for line in raw.decode().splitlines() if line.startswith("capstack_chatter_ticks_total ")]
+        self.assertEqual(len(chatter), 1, "capstack_chatter_ticks_total in /metrics")
+        self.assertEqual(float(chatter[0].split()[1]), 0.0)
 
 
 class ObstacleDrive(MotionCase):

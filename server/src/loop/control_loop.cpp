@@ -59,7 +59,8 @@ bool isFrameKind(const std::string& k) { return k == "position" || k == "orienta
 ControlLoop::ControlLoop(const scenario::Scenario& scenario, std::unique_ptr<controller::Controller> controller,
                          std::unique_ptr<Robot> robot, LoopOptions options, Metrics& metrics)
     : scenario_(scenario), controller_(std::move(controller)), robot_(std::move(robot)), options_(std::move(options)),
-      metrics_(metrics), period_(1.0 / options_.rate), skeleton_(scenario.skeleton, controller_->model(), controller_->home()) {
+      metrics_(metrics), period_(1.0 / options_.rate), command_stats_(controller_->model().a_max),
+      skeleton_(scenario.skeleton, controller_->model(), controller_->home()) {
   const auto& cm = controller_->collisions();
   for (const auto& p : cm.pairs()) pair_names_.push_back(p.name);
   pair_active_.assign(cm.pairs().size(), 0);
@@ -316,6 +317,9 @@ void ControlLoop::run() {
     metrics_.solve_seconds.observe(report.timing.solve);
     metrics_.ticks.fetch_add(1, std::memory_order_relaxed);
     if (report.held) metrics_.held_ticks.fetch_add(1, std::memory_order_relaxed);
+    const std::uint64_t chatter_before = command_stats_.chatterTicks();
+    command_stats_.observe(controller_->qdot(), period_);
+    if (command_stats_.chatterTicks() != chatter_before) metrics_.chatter_ticks.fetch_add(1, std::memory_order_relaxed);
 
     Snapshot& s = snapshots_.back();
     fillSnapshot(s, jitter);

@@ -12,6 +12,7 @@
 #include "state/snapshot.hpp"
 
 #include "capstack/controller/controller.hpp"
+#include "capstack/controller/motion_stats.hpp"
 #include "capstack/perception/object_tracker.hpp"
 #include "capstack/perception/perception_config.hpp"
 #include "capstack/scenario/scenario.hpp"
@@ -162,6 +163,7 @@ class ControlLoop {
   SnapshotBuffer snapshots_;
   std::vector<std::uint8_t> pair_active_;
   Eigen::VectorXd q_measured_;
+  controller::MotionStats command_stats_;  // chatter of the commanded q̇ (capstack_chatter_ticks_total)
 
   // Control-thread state.
   std::uint64_t operator_ = 0;

@@ -68,6 +68,8 @@ std::string Metrics::render() const {
        static_cast<double>(measured_rate_mhz.load(std::memory_order_relaxed)) * 1e-3);
   counter(out, "capstack_ticks_total", "Control ticks run.", ticks.load(std::memory_order_relaxed));
   counter(out, "capstack_held_ticks_total", "Ticks with joint velocities forced to zero.", held_ticks.load(std::memory_order_relaxed));
+  counter(out, "capstack_chatter_ticks_total", "Ticks in which a joint's commanded velocity reversed above 0.5 rad/s on both sides (goal 0).",
+          chatter_ticks.load(std::memory_order_relaxed));
   counter(out, "capstack_overruns_total", "Ticks that ended after the next tick's deadline.", overruns.load(std::memory_order_relaxed));
   tick_seconds.render(out, "capstack_tick_seconds", "Controller tick duration.");
   solve_seconds.render(out, "capstack_solve_seconds", "Hierarchical QP solve duration.");

@@ -49,7 +49,7 @@ struct Metrics {
   // (once per frame), a session's strand running its hand-over (per session), the session's
   // write of it completed (per session; the kernel has the bytes).
   StreamHistogram stream_wake_seconds, stream_dispatch_seconds, stream_written_seconds;
-  std::atomic<std::uint64_t> ticks{0}, overruns{0}, held_ticks{0};
+  std::atomic<std::uint64_t> ticks{0}, overruns{0}, held_ticks{0}, chatter_ticks{0};
   std::atomic<std::uint64_t> commands_accepted{0}, commands_rejected{0};
   std::atomic<std::uint64_t> frames_published{0}, frames_sent{0}, frames_dropped{0};
   std::atomic<std::uint64_t> messages_sent{0}, clients_total{0}, clients_closed_slow{0};
