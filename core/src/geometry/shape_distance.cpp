@@ -16,6 +16,14 @@ namespace {
 
 // GJK termination tolerance requested from FCL (m); FCL's default is 1e-6.
 constexpr double kFclDistanceTolerance = 1e-9;
+// GJK tolerance for capsule vs box (FCL's INDEP GJK): its error follows this (max 8.6e-9 m at
+// 1e-9, 4.1e-10 m at 1e-12 on 18k random pairs, metre-sized), and from ~1e-14 on it fails to
+// converge on some pairs (errors of metres).
+constexpr double kFclBoxGjkTolerance = 1e-12;
+// kFcl capsule-box: FCL's distance is used only if it agrees with the exact segment-box distance
+// to this fraction of the configuration's size, in both directions (an overestimate is the
+// unsafe one for collision avoidance).
+constexpr double kFclBoxAgreement = 1e-9;
 // Directions whose sine to a face is below this count as "parallel to it" when choosing the
 // deepest point of a segment (the midpoint of the candidates is taken then).
 constexpr double kFlatSine = 1e-9;
@@ -192,11 +200,15 @@ SegmentBoxClosest segment_box_closest(const Eigen::Vector3d& P, const Eigen::Vec
 
 struct CapsuleShapeDistance::Impl {
   fcl::Capsuled capsule_a{0.0, 0.0};
-  fcl::Capsuled segment_a{0.0, 0.0};  // radius 0: the centre segment, for segment vs box
   fcl::Sphered sphere_b{0.0};
   fcl::Boxd box_b{0.0, 0.0, 0.0};
   fcl::Capsuled capsule_b{0.0, 0.0};
+  // Sphere/capsule B: FCL's analytic sphere-capsule and capsule-capsule routines (any solver).
   fcl::DistanceRequestd request{true, false, 0.0, 0.0, kFclDistanceTolerance, fcl::GST_LIBCCD};
+  // Box B: the full-radius capsule with FCL's own (INDEP) GJK. libccd's GJK stops early when
+  // the capsule's segment is parallel to a box face (on a bare segment: up to metres too far; on
+  // the full capsule: up to 2e-5 m on the same 18k random pairs).
+  fcl::DistanceRequestd box_request{true, false, 0.0, 0.0, kFclBoxGjkTolerance, fcl::GST_INDEP};
   fcl::DistanceResultd result;
 
   // fcl::distance; false if FCL reports contact or throws. Points in W.
@@ -205,7 +217,7 @@ struct CapsuleShapeDistance::Impl {
            Eigen::Vector3d& p_WA, Eigen::Vector3d& p_WB) {
     result.clear();  // results accumulate (min over calls) unless cleared
     try {
-      fcl::distance(&a, X_WA, &b, X_WB, request, result);
+      fcl::distance(&a, X_WA, &b, X_WB, &b == &box_b ? box_request : request, result);
     } catch (const std::exception&) {
       return false;
     }
@@ -319,49 +331,49 @@ SignedDistancePair CapsuleShapeDistance::Impl::box_distance(const CapsuleSegment
     return out;
   }
 
-  if (!use_fcl) {
-    const SegmentBoxClosest c = segment_box_closest(P, d, half);
-    if (!(c.distance > kNormalTolerance * scale)) {
-      from_axis(axes.best, false);
-      out.normal_well_defined = true;
-      return out;
+  const SegmentBoxClosest exact = segment_box_closest(P, d, half);
+  if (use_fcl) {
+    double length = 0.0;
+    const Eigen::Isometry3d X_WA = capsule_pose(A, length);
+    capsule_a.radius = A.radius;
+    capsule_a.lz = length;
+    capsule_a.computeLocalAABB();
+    box_b.side = box.size;
+    box_b.computeLocalAABB();
+    double fcl_d = 0.0;
+    Eigen::Vector3d pA;
+    Eigen::Vector3d pB;
+    if (run(capsule_a, X_WA, box_b, X_WS, fcl_d, pA, pB)) {
+      // Re-measured from FCL's witness points, so that p_WA - p_WB = d n holds exactly; used
+      // only if it agrees with the exact distance from above and from below.
+      const Eigen::Vector3d v = pA - pB;
+      const double dist = v.norm();
+      if (std::abs(dist - (exact.distance - A.radius)) <= kFclBoxAgreement * scale &&
+          dist > kNormalTolerance * scale) {
+        out.nhat_BA_W = v / dist;
+        out.normal_well_defined = true;
+        out.distance = dist;
+        out.s = project_param(pA + A.radius * out.nhat_BA_W, A.p0, A.p1);
+        out.p_WA = pA;
+        out.p_WB = pB;
+        return out;
+      }
     }
-    const Eigen::Vector3d n_S = (P + c.s * d - c.p_box) / c.distance;
-    out.nhat_BA_W = R_WS * n_S;
-    out.normal_well_defined = true;
-    out.distance = c.distance - A.radius;
-    out.s = c.s;
-    out.p_WA = X_WS * (P + c.s * d) - A.radius * out.nhat_BA_W;
-    out.p_WB = X_WS * c.p_box;
-    return out;
+    // FCL reports contact (the capsule, not its segment, reaches into the box) or disagrees.
   }
 
-  double length = 0.0;
-  const Eigen::Isometry3d X_WA = capsule_pose(A, length);
-  segment_a.radius = 0.0;
-  segment_a.lz = length;
-  segment_a.computeLocalAABB();
-  box_b.side = box.size;
-  box_b.computeLocalAABB();
-  double fcl_d = 0.0;
-  Eigen::Vector3d pS;
-  Eigen::Vector3d pB;
-  const bool ok = run(segment_a, X_WA, box_b, X_WS, fcl_d, pS, pB);
-  const Eigen::Vector3d v = pS - pB;
-  const double dseg = v.norm();
-  // FCL's points must be at least as far apart as the axis gap (a lower bound); otherwise, or if
-  // they are too close to give a direction, use the best separating axis.
-  if (!ok || !(dseg >= axes.best.gap * (1.0 - 1e-12)) || !(dseg > kNormalTolerance * scale)) {
+  if (!(exact.distance > kNormalTolerance * scale)) {
     from_axis(axes.best, false);
     out.normal_well_defined = true;
     return out;
   }
-  out.nhat_BA_W = v / dseg;
+  const Eigen::Vector3d n_S = (P + exact.s * d - exact.p_box) / exact.distance;
+  out.nhat_BA_W = R_WS * n_S;
   out.normal_well_defined = true;
-  out.distance = dseg - A.radius;
-  out.s = project_param(pS, A.p0, A.p1);
-  out.p_WA = pS - A.radius * out.nhat_BA_W;
-  out.p_WB = pB;
+  out.distance = exact.distance - A.radius;
+  out.s = exact.s;
+  out.p_WA = X_WS * (P + exact.s * d) - A.radius * out.nhat_BA_W;
+  out.p_WB = X_WS * exact.p_box;
   return out;
 }
 

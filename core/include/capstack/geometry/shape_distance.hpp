@@ -1,6 +1,7 @@
 // Signed distance between a capsule (robot link) and the shape of an external object (sphere,
-// box or capsule), backed by FCL 0.7 (fcl::distance with the libccd GJK solver). FCL types stay
-// in the implementation: this header needs neither FCL nor libccd.
+// box or capsule), backed by FCL 0.7 (fcl::distance: FCL's analytic sphere/capsule routines, its
+// own GJK for boxes). FCL types stay in the implementation: this header needs neither FCL nor
+// libccd.
 //
 // What is computed how, and why:
 //  * Box: the capsule's centre segment S against the box B, then minus the radius, so the
@@ -9,8 +10,13 @@
 //        face normals and box edge x segment direction): kPreferAnalytic minimises the convex,
 //        piecewise-quadratic squared distance along S exactly, piece by piece between the slab
 //        crossings (allocation-free: FCL's GJK allocates on every query, which the control tick
-//        must not); kFcl asks fcl::distance between the box and a zero-radius fcl::Capsule (the
-//        segment) and re-measures the witness points.
+//        must not); kFcl asks fcl::distance (FCL's own GJK, GST_INDEP) for the full capsule
+//        against the box and keeps its re-measured witness points only if that distance agrees
+//        with the exact one to 1e-9 of the configuration's size, from above and below; else
+//        (FCL reports contact because the capsule but not its segment reaches into the box, or
+//        GJK stopped early) the exact result. libccd's GJK on a bare segment parallel to a box
+//        face stops early: it overestimated FCL's own capsule-box cases by up to 0.33 m, the
+//        unsafe direction for collision avoidance.
 //      - S intersects B: penetration depth by the same separating-axis test, which is exact for
 //        a segment against a box (those 6 axes are all face normals of the Minkowski difference).
 //        FCL is not used here: its unsigned distance only reports "colliding" and its signed
@@ -19,8 +25,6 @@
 //        inside B deepest along -n) - r n and p_WB = that point moved onto the face; if it is an
 //        edge axis, the closest points of S and that box edge (p_WA shifted by -r n). In both
 //        cases p_WB lies on the box and p_WA - p_WB = d n.
-//      - If FCL reports contact although the axis test found a gap (GJK tolerance), the gap
-//        along the best separating axis is used (a lower bound on the true distance).
 //  * Sphere / capsule: kPreferAnalytic uses the exact analytic capsule kernel
 //    (capsule_distance.hpp; a sphere is a zero-length capsule), separated or not. kFcl asks
 //    fcl::distance for separated pairs and falls back to the analytic kernel when FCL reports
@@ -30,11 +34,19 @@
 // accuracy below, s = parameter on the capsule's centre segment, t = parameter on B's centre
 // segment (capsule/sphere B) or 0 (box).
 // Accuracy (geometry_shape_test): analytic paths as the capsule kernel (~1e-15 m); box
-// penetration depth exact (<= 1e-16 m vs a brute-force Minkowski-hull reference); box separated
-// via FCL's GJK with distance_tolerance 1e-9: <= 2.4e-13 m measured against a brute-force
-// reference, 1e-9 m asserted. FCL capsule-capsule / capsule-sphere agree with the analytic
-// kernel to ~1e-13 m on random separated pairs (FCL's own segment routine uses det = ac - b^2 and
-// loses accuracy for nearly parallel capsules, one more reason kPreferAnalytic is the default).
+// penetration depth exact (<= 1e-16 m vs a brute-force Minkowski-hull reference); box separated,
+// both methods: <= 1e-9 m asserted against a brute-force reference. FCL capsule-capsule /
+// capsule-sphere agree with the analytic kernel to ~1e-13 m on random separated pairs (FCL's own
+// segment routine uses det = ac - b^2 and loses accuracy for nearly parallel capsules, one more
+// reason kPreferAnalytic is the default). FCL 0.7's capsule test cases pass for every method
+// (geometry_fcl_cases_test), up to these conventions, where the geometric truth is asserted:
+//  * FCL treats a segment shorter than eps^(7/8) (~2e-14 m) as a point; capstack returns the
+//    truly nearest pair of any segment longer than zero.
+//  * Parallel overlapping centre lines: FCL's witness points are at an end of the overlap,
+//    capstack's at its middle (both are nearest pairs).
+//  * Centre lines that cross or overlap, no hint: the fallback normal (capsule_distance.hpp)
+//    may have the opposite sign to FCL's; with a hint it follows the hint.
+//  * A sphere B: FCL's contact point of a penetrating sphere-capsule pair is p_WB.
 #pragma once
 
 #include <Eigen/Core>
@@ -48,7 +60,8 @@ namespace capstack::geometry {
 
 enum class ShapeDistanceMethod {
   kPreferAnalytic,  // analytic kernels for every shape (the default; allocation-free)
-  kFcl,             // fcl::distance for every separated pair; analytic/axis test on contact
+  kFcl,             // fcl::distance for every separated pair (box: checked against the exact
+                    // distance); analytic/axis test on contact
 };
 
 // Reusable query object: owns the FCL geometries (created once, resized in place per query, so
@@ -72,7 +85,8 @@ class CapsuleShapeDistance {
                              ShapeDistanceMethod method = ShapeDistanceMethod::kPreferAnalytic,
                              const Eigen::Vector3d& nhat_hint_W = Eigen::Vector3d::Zero());
 
-  // Plain fcl::distance of the full capsule against the shape (unsigned, nearest points on).
+  // Plain fcl::distance of the full capsule against the shape (unsigned, nearest points on; the
+  // solvers of kFcl, without its check against the exact distance).
   // Returns false when FCL reports contact/penetration (then `out` is unspecified). For tests
   // and comparisons; out.s/t are recovered by projecting the witness points.
   bool fcl_distance(const CapsuleSegment& capsule_W, const Shape& shape,
