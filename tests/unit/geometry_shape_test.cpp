@@ -242,6 +242,40 @@ TEST(ShapeDistance, BoxSeparatedMatchesBruteForce) {
   }
 }
 
+TEST(ShapeDistance, FclBoxDistanceNeverOverestimatesFaceParallelSegments) {
+  // The failure of issue 26: GJK stopping early on a segment parallel to a box face reported too
+  // large a distance (up to 0.33 m on FCL's own cases). kFcl must agree with the exact distance
+  // from above and below on segments along a box axis, the centre often on a face's mid-plane.
+  std::mt19937_64 rng(26);
+  cg::CapsuleShapeDistance q;
+  std::uniform_real_distribution<double> u(-1.5, 1.5);
+  std::uniform_real_distribution<double> len(0.1, 2.0);
+  const cg::Box box{V3(0.5, 1.0, 2.0)};
+  const Iso X_WS = random_pose(rng, 0.5);
+  double worst = 0;
+  int count = 0;
+  for (int i = 0; i < 3000; ++i) {
+    V3 c(u(rng), u(rng), u(rng));
+    if (i % 3 == 0) c[i % 2] = 0.0;
+    if (i % 5 == 0) c = (4 * c).array().round() / 4;
+    V3 dir = V3::Zero();
+    dir[i % 3] = i % 2 ? 1.0 : -1.0;
+    const double half = 0.5 * len(rng);
+    const cg::CapsuleSegment A{X_WS * V3(c - half * dir), X_WS * V3(c + half * dir), 0.05};
+    const BoxFrameSegment b = to_box_frame(A, box, X_WS);
+    const LD ref_seg = segment_box_ref(b);
+    if (ref_seg < 1e-6L) continue;
+    ++count;
+    const double ref = static_cast<double>(ref_seg) - A.radius;
+    const auto r = q.compute(A, box, X_WS, cg::ShapeDistanceMethod::kFcl);
+    worst = std::max(worst, std::abs(r.distance - ref));
+    EXPECT_NEAR(r.distance, ref, 1e-9) << i;
+    expect_box_witnesses(A, box, X_WS, r, 1e-9);
+  }
+  EXPECT_GT(count, 1500);
+  std::printf("capsule-box, face-parallel segments, fcl (%d cases): max |err| %.3g m\n", count, worst);
+}
+
 TEST(ShapeDistance, BoxPenetrationDepthIsExact) {
   std::mt19937_64 rng(77);
   cg::CapsuleShapeDistance q;

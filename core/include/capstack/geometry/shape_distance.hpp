@@ -40,13 +40,16 @@
 // segment routine uses det = ac - b^2 and loses accuracy for nearly parallel capsules, one more
 // reason kPreferAnalytic is the default). FCL 0.7's capsule test cases pass for every method
 // (geometry_fcl_cases_test), up to these conventions, where the geometric truth is asserted:
-//  * FCL treats a segment shorter than eps^(7/8) (~2e-14 m) as a point; capstack returns the
-//    truly nearest pair of any segment longer than zero.
-//  * Parallel overlapping centre lines: FCL's witness points are at an end of the overlap,
-//    capstack's at its middle (both are nearest pairs).
-//  * Centre lines that cross or overlap, no hint: the fallback normal (capsule_distance.hpp)
-//    may have the opposite sign to FCL's; with a hint it follows the hint.
-//  * A sphere B: FCL's contact point of a penetrating sphere-capsule pair is p_WB.
+//  * FCL treats a segment shorter than eps^(7/8) (~2e-14 m) as a point; capstack's kernels
+//    return the truly nearest pair of any segment longer than zero. kFcl hands separated
+//    capsule/sphere pairs to FCL and so has FCL's convention there (error <= ~eps^(7/8) m).
+//  * Overlapping parallel centre lines: FCL's witness points are at an end of the overlap,
+//    capstack's in its middle, or, when rounding leaves the directions not exactly parallel,
+//    where the lines cross inside the overlap (all are nearest pairs).
+//  * Centre lines that cross or overlap: the normal comes from the fallback rule
+//    (capsule_distance.hpp); without a hint its sign may be the opposite of FCL's, a hint fixes
+//    the sign (n . hint >= 0).
+//  * Sphere B: FCL's contact point of a penetrating sphere-capsule pair is p_WB.
 #pragma once
 
 #include <Eigen/Core>
