@@ -29,7 +29,6 @@ import math
 import os
 import random
 import sys
-import time
 import unittest
 import xml.etree.ElementTree as ET
 
@@ -488,17 +487,6 @@ class MotionCase(ServerTest):
     # A longer lease than the default 0.2 s: a heartbeat delayed on a loaded machine must not
     # make the robot hold (qdot = 0 at once) in the middle of a measurement.
     args = ("--stream-rate", str(STREAM_RATE), "--lease-timeout", str(LEASE_TIMEOUT))
-
-    def setUp(self):
-        # The binary may be relinked while the lead builds: retry its start a few times.
-        for attempt in range(5):
-            try:
-                super().setUp()
-                return
-            except (OSError, RuntimeError):
-                if attempt == 4:
-                    raise
-                time.sleep(10)
 
     def model(self):
         status, _, raw = self.server.get("/api/model")
