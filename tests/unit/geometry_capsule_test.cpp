@@ -11,42 +11,19 @@
 
 #include "capstack/geometry/capsule_batch.hpp"
 #include "capstack/geometry/capsule_distance.hpp"
+#include "exact_distance.hpp"
 
 namespace cg = capstack::geometry;
 using V3 = Eigen::Vector3d;
 
 namespace {
 
-using LD = long double;
-using V3L = Eigen::Matrix<long double, 3, 1>;
 
 // Distance from p to segment [a, b] in long double.
-double point_segment(const V3& p, const V3& a, const V3& b) {
-  const V3L pl = p.cast<LD>(), al = a.cast<LD>(), d = (b - a).cast<LD>();
-  const LD dd = d.squaredNorm();
-  const LD t = dd > 0 ? std::clamp((pl - al).dot(d) / dd, 0.0L, 1.0L) : 0.0L;
-  return static_cast<double>((al + t * d - pl).norm());
-}
+double point_segment(const V3& p, const V3& a, const V3& b) { return capstack::test::pointSegment(p, a, b); }
 
-// Brute-force segment distance: golden section on s with exact inner projection.
 double segment_distance_ref(const cg::CapsuleSegment& A, const cg::CapsuleSegment& B) {
-  auto g = [&](LD s) {
-    const V3L pl = A.p0.cast<LD>() + s * (A.p1 - A.p0).cast<LD>();
-    const V3L b0 = B.p0.cast<LD>(), d = (B.p1 - B.p0).cast<LD>();
-    const LD dd = d.squaredNorm();
-    const LD t = dd > 0 ? std::clamp((pl - b0).dot(d) / dd, 0.0L, 1.0L) : 0.0L;
-    return (b0 + t * d - pl).norm();
-  };
-  const LD k = (std::sqrt(5.0L) - 1) / 2;
-  LD lo = 0, hi = 1, x1 = hi - k, x2 = lo + k, f1 = g(x1), f2 = g(x2);
-  for (int i = 0; i < 200; ++i) {
-    if (f1 <= f2) {
-      hi = x2, x2 = x1, f2 = f1, x1 = hi - k * (hi - lo), f1 = g(x1);
-    } else {
-      lo = x1, x1 = x2, f1 = f2, x2 = lo + k * (hi - lo), f2 = g(x2);
-    }
-  }
-  return static_cast<double>(std::min({g(0), g(1), f1, f2}));
+  return capstack::test::segmentSegment(A.p0, A.p1, B.p0, B.p1);
 }
 
 V3 random_unit(std::mt19937_64& rng) {

@@ -19,6 +19,7 @@
 #include "capstack/geometry/capsule_distance.hpp"
 #include "capstack/geometry/segment_distance.hpp"
 #include "capstack/geometry/shape_distance.hpp"
+#include "exact_distance.hpp"
 
 namespace cg = capstack::geometry;
 using V3 = Eigen::Vector3d;
@@ -26,38 +27,15 @@ using Iso = Eigen::Isometry3d;
 
 namespace {
 
-using LD = long double;
-using V3L = Eigen::Matrix<long double, 3, 1>;
 
 constexpr double kPi = 3.14159265358979323846;
 // FCL's constants<double>::eps_78(): its tolerance in the capsule-capsule tests.
 const double kEps78 = std::pow(std::numeric_limits<double>::epsilon(), 7.0 / 8.0);
 
-LD point_segment_ld(const V3L& p, const V3L& a, const V3L& b) {
-  const V3L d = b - a;
-  const LD dd = d.squaredNorm();
-  const LD t = dd > 0 ? std::clamp((p - a).dot(d) / dd, 0.0L, 1.0L) : 0.0L;
-  return (a + t * d - p).norm();
-}
+double point_segment(const V3& p, const V3& a, const V3& b) { return capstack::test::pointSegment(p, a, b); }
 
-double point_segment(const V3& p, const V3& a, const V3& b) {
-  return static_cast<double>(point_segment_ld(p.cast<LD>(), a.cast<LD>(), b.cast<LD>()));
-}
-
-// Segment-segment distance in long double: golden section of the convex s -> dist(A(s), B).
 double segment_distance_ref(const V3& p0, const V3& q0, const V3& p1, const V3& q1) {
-  const V3L a = p0.cast<LD>(), d = (q0.cast<LD>() - a), b0 = p1.cast<LD>(), b1 = q1.cast<LD>();
-  auto g = [&](LD s) { return point_segment_ld(a + s * d, b0, b1); };
-  const LD k = (std::sqrt(5.0L) - 1) / 2;
-  LD lo = 0, hi = 1, x1 = hi - k, x2 = lo + k, f1 = g(x1), f2 = g(x2);
-  for (int i = 0; i < 200; ++i) {
-    if (f1 <= f2) {
-      hi = x2, x2 = x1, f2 = f1, x1 = hi - k * (hi - lo), f1 = g(x1);
-    } else {
-      lo = x1, x1 = x2, f1 = f2, x2 = lo + k * (hi - lo), f2 = g(x2);
-    }
-  }
-  return static_cast<double>(std::min({g(0), g(1), f1, f2}));
+  return capstack::test::segmentSegment(p0, q0, p1, q1);
 }
 
 // A capsule shape at X_WS as a world segment.

@@ -10,6 +10,7 @@
 // Each experiment prints its figures (docs/tasks.md quotes them) and writes a CSV artefact.
 #include "capstack/kinematics/kinematics.hpp"
 #include "demo_controller.hpp"
+#include "exact_distance.hpp"
 
 #include <gtest/gtest.h>
 
@@ -37,37 +38,19 @@ Eigen::Isometry3d pose(const Eigen::Vector3d& p, double yaw = 0.0) {
 
 // --- Independent distances -------------------------------------------------------------------
 
-double pointSegment(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  const Eigen::Vector3d ab = b - a;
-  const double l2 = ab.squaredNorm();
-  const double t = l2 > 0.0 ? std::clamp((p - a).dot(ab) / l2, 0.0, 1.0) : 0.0;
-  return (a + t * ab - p).norm();
-}
-
 double pointBox(const Eigen::Vector3d& p_W, const Eigen::Isometry3d& X_WB, const Eigen::Vector3d& size) {
   const Eigen::Vector3d p = X_WB.inverse() * p_W;
   const Eigen::Vector3d outside = (p.cwiseAbs() - size / 2).cwiseMax(0.0);
   return outside.norm();  // 0 inside: a segment reaching into the box is simply in contact
 }
 
-// min over s ∈ [0, 1] of f(a + s (b − a)) for a convex f, by golden section.
+// min over the segment [a, b] of a convex f (70 golden-section steps: ~1e-15 of the segment).
 template <class F>
 double minAlongSegment(const Eigen::Vector3d& a, const Eigen::Vector3d& b, F f) {
-  const double g = (std::sqrt(5.0) - 1.0) / 2.0;
-  double lo = 0.0, hi = 1.0;
-  double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
-  double f1 = f(a + x1 * (b - a)), f2 = f(a + x2 * (b - a));
-  for (int i = 0; i < 70; ++i) {
-    if (f1 < f2) {
-      hi = x2, x2 = x1, f2 = f1;
-      x1 = hi - g * (hi - lo), f1 = f(a + x1 * (b - a));
-    } else {
-      lo = x1, x1 = x2, f1 = f2;
-      x2 = lo + g * (hi - lo), f2 = f(a + x2 * (b - a));
-    }
-  }
-  return std::min({f1, f2, f(a), f(b)});
+  return static_cast<double>(test::minConvexOnUnit([&](test::LD s) { return f(Eigen::Vector3d(a + static_cast<double>(s) * (b - a))); }, 70));
 }
+
+using test::pointSegment;
 
 // --- The monitor ------------------------------------------------------------------------------
 
