@@ -33,8 +33,8 @@ import unittest
 import xml.etree.ElementTree as ET
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import websockets  # noqa: E402
 from test_server import SCENARIO, Client, ServerTest  # noqa: E402
+from test_state_frames import rotate  # noqa: E402
 
 # ------------------------------------------------------------------------------------------------
 # Thresholds (named so they can be adjusted after measuring).
@@ -43,10 +43,6 @@ STREAM_RATE = 500              # --stream-rate: one state frame per control tick
 MARGIN_TOLERANCE = 1e-3        # m: d - d_s >= -1 mm
 FK_POSITION_TOLERANCE = 1e-6   # m: FK(q) vs streamed link positions / capsule endpoints
 FK_ORIENTATION_TOLERANCE = 1e-6  # largest quaternion component difference (sign-aligned)
-# TODO(lead): per-joint acceleration limits. Read from GET /api/model joints[i]["acceleration"]
-# (or "a_max"; both are looked for, see joint_acceleration_limits); until the model document
-# carries one this placeholder is used for every joint.
-A_MAX_PLACEHOLDER = 30.0       # rad/s^2
 ACCELERATION_SLACK = 1e-9      # rad/s^2, on top of the state frames' 9-significant-digit rounding
 CHATTER_SPEED = 0.5            # rad/s: a sign change of q̇ above this on both sides is a chatter tick
 HOLD_SECONDS = 5.0             # torso hold duration
@@ -115,17 +111,6 @@ def qaxis(axis, angle):
 def qrpy(r, p, y):
     """URDF rpy: R = Rz(y) Ry(p) Rx(r)."""
     return qmul(qaxis([0, 0, 1], y), qmul(qaxis([0, 1, 0], p), qaxis([1, 0, 0], r)))
-
-
-def rotate(q, v):
-    """Rotate v by the unit quaternion q = [x, y, z, w] (as tests/api/test_state_frames.py)."""
-    x, y, z, w = q
-    tx = 2 * (y * v[2] - z * v[1])
-    ty = 2 * (z * v[0] - x * v[2])
-    tz = 2 * (x * v[1] - y * v[0])
-    return [v[0] + w * tx + (y * tz - z * ty),
-            v[1] + w * ty + (z * tx - x * tz),
-            v[2] + w * tz + (x * ty - y * tx)]
 
 
 def quat_difference(a, b):
@@ -256,13 +241,13 @@ class Urdf:
             raise ValueError(f"URDF has {len(roots)} root links")
         self.root = roots[0]
         # Parents before children.
-        self.order, todo = [self.root], [self.root]
-        while todo:
-            p = todo.pop(0)
+        self.order, queue = [self.root], [self.root]
+        while queue:
+            p = queue.pop(0)
             for child, j in self.joints.items():
                 if j["parent"] == p:
                     self.order.append(child)
-                    todo.append(child)
+                    queue.append(child)
 
     def fk(self, q_by_joint):
         """World pose (position, quaternion) of every link; the root is the world frame."""
@@ -288,14 +273,8 @@ def scenario_urdf():
 
 
 def joint_acceleration_limits(model):
-    """Per-joint acceleration limits from the model document, else the placeholder."""
-    limits, source = [], "model"
-    for j in model["joints"]:
-        v = next((j[k] for k in ("acceleration", "a_max", "max_acceleration") if j.get(k) is not None), None)
-        if v is None:
-            v, source = A_MAX_PLACEHOLDER, "placeholder"
-        limits.append(float(v))
-    return limits, source
+    """Per-joint acceleration limits a_max from the model document (joints[i]["acceleration"])."""
+    return [float(j["acceleration"]) for j in model["joints"]]
 
 
 def rounding9(v):
@@ -318,7 +297,7 @@ class Analysis:
         self.joint_names = [j["name"] for j in model["joints"]]
         self.link_names = [l["name"] for l in model["links"]]
         self.capsule_index = {c["name"]: i for i, c in enumerate(model["capsules"])}
-        self.a_max, self.a_max_source = joint_acceleration_limits(model)
+        self.a_max = joint_acceleration_limits(model)
         self.rate = float(model["rate"])
         # The pairs that exist (the model document lists only the pairs the SRDF and the
         # adjacency rules leave) and are enabled; object pairs only for the slots we filled.
@@ -469,18 +448,9 @@ class Recorder(Client):
         super().__init__(ws)
         self.log = []
 
-    async def _pump(self):
-        try:
-            async for raw in self.ws:
-                m = json.loads(raw)
-                if m.get("type") == "state":
-                    self.state = m
-                    self.states += 1
-                    self.log.append(m)
-                else:
-                    await self.messages.put(m)
-        except websockets.ConnectionClosed:
-            pass
+    def on_state(self, m):
+        super().on_state(m)
+        self.log.append(m)
 
 
 class MotionCase(ServerTest):
@@ -566,7 +536,7 @@ class MotionCase(ServerTest):
         if r["cap_pos"][0] > FK_POSITION_TOLERANCE:
             failures.append(f"FK(q) capsules != streamed capsules: {r['cap_pos'][0]:.2e} m on {r['cap_pos'][1]}")
         if r["qdd_over"]:
-            failures.append(f"|qdd| above a_max ({an.a_max_source}) on {len(r['qdd_over'])} joint-ticks, "
+            failures.append(f"|qdd| above a_max on {len(r['qdd_over'])} joint-ticks, "
                             f"largest {r['qdd'][0]:.1f} rad/s^2 on {r['qdd'][1]}")
         if r["chatter"]:
             failures.append(f"{r['chatter']} chatter ticks of {r['steps']}")
@@ -754,7 +724,7 @@ class MotionGeometryTest(unittest.TestCase):
     def test_chatter_and_rounding(self):
         self.assertEqual(rounding9(1.23456789), 5e-9)
         self.assertEqual(rounding9(0.0123), 5e-11)
-        model = {"joints": [{"name": "j"}], "links": [], "capsules": [], "pairs": [], "rate": 500}
+        model = {"joints": [{"name": "j", "acceleration": 20.0}], "links": [], "capsules": [], "pairs": [], "rate": 500}
 
         class NoFk:
             def fk(self, q):

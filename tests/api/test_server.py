@@ -102,13 +102,16 @@ class Client:
             async for raw in self.ws:
                 m = json.loads(raw)
                 if m.get("type") == "state":
-                    self.state = m
-                    self.states += 1
-                    self.frames.append((m["seq"], m["time"], m["stamp"]))
+                    self.on_state(m)
                 else:
                     await self.messages.put(m)
         except websockets.ConnectionClosed:
             pass
+
+    def on_state(self, m):
+        self.state = m
+        self.states += 1
+        self.frames.append((m["seq"], m["time"], m["stamp"]))
 
     async def send(self, msg):
         await self.ws.send(msg if isinstance(msg, (str, bytes)) else json.dumps(msg))
