@@ -66,11 +66,9 @@ int CollisionAvoidanceTask::addRows(TaskContext& ctx, solver::Level& level) {
     const double gap = r.distance - p.d_s;
     // How fast the joints' acceleration limits let this row's value change: Σ |rowᵢ| a_max,ᵢ.
     const double capacity = row_.cwiseAbs().dot(ctx.model.a_max.transpose());
-    double approach = p.epsilon * gap / (p.d_i - p.d_s);  // the damper; negative below d_s
-    if (gap > 0.0) {
-      const double a = options_.braking_share * capacity;
-      approach = std::min(approach, -a * ctx.dt + std::sqrt(a * a * ctx.dt * ctx.dt + 2.0 * a * gap));
-    }
+    // The damper, capped where stopping in time needs it; below d_s both push apart (≤ 0).
+    const double approach =
+        std::min(p.epsilon * gap / (p.d_i - p.d_s), brakingSpeed(gap, options_.braking_share * capacity, ctx.dt));
     // Never ask for more than this tick can deliver: a pair closing too fast (an obstacle that
     // appeared, a pair inside d_s) brakes as hard as the joints allow instead of making the level
     // infeasible. The last tick's command met its own bounds, so this one is reachable from it.

@@ -17,17 +17,6 @@ bool JointLimitTask::setVelocityScale(double s) {
   return true;
 }
 
-namespace {
-
-// The largest speed towards a limit `room` ≥ 0 away from which the joint still stops before it,
-// braking at a per tick of dt: v Δt + v²/(2a) ≤ room (the left Riemann sum of the braking ramp
-// is at most v Δt longer than its integral v²/(2a)).
-double brakingSpeed(double room, double a, double dt) {
-  return -a * dt + std::sqrt(a * a * dt * dt + 2.0 * a * std::max(room, 0.0));
-}
-
-}  // namespace
-
 void JointLimitTask::prepare(TaskContext& ctx) {
   const double k = std::max(gain_, 1.0);
   error_ = 0.0;

@@ -10,6 +10,8 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 
 namespace capstack::tasks {
@@ -24,6 +26,14 @@ struct TaskContext {
   const Eigen::VectorXd& qdot;  // the previous tick's command (zero after a hold or a reset)
   double dt;                    // control period [s], > 0
 };
+
+// The largest speed towards a limit `room` ≥ 0 away (a joint limit, a pair's d_s) from which the
+// motion still stops before it, braking at `a` per tick of `dt`: v Δt + v²/(2a) ≤ room (the left
+// Riemann sum of the braking ramp is at most v Δt longer than its integral v²/(2a)); after
+// Del Prete, RA-L 2018. Negative room counts as 0.
+inline double brakingSpeed(double room, double a, double dt) {
+  return -a * dt + std::sqrt(a * a * dt * dt + 2.0 * a * std::max(room, 0.0));
+}
 
 inline constexpr double kDefaultMaxSpeed = 1.0;         // [m/s], a brisk human hand
 inline constexpr double kDefaultMaxAngularSpeed = 2.0;  // [rad/s]
