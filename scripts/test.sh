@@ -13,6 +13,8 @@ ctest --preset release -j "$jobs"
 # Browser tests of the dashboard in headless Chromium against the release server (docs/dashboard.md).
 "$root/web/prepare.sh"
 node --test "$root/tests/browser/dashboard.test.mjs" "$root/tests/browser/skeleton.test.mjs"
+# Layout at five window sizes, status consistency, missing npm modules (docs/dashboard.md).
+node --test "$root/tests/browser/layout.test.mjs"
 # The camera view with detected tags (docs/markers.md).
 node --test "$root/tests/browser/camera.test.mjs"
 # The page's frame time and memory over a session with the full collision matrix (60 s by default).

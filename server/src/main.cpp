@@ -4,6 +4,7 @@
 #include "loop/control_loop.hpp"
 #include "net/hub.hpp"
 #include "net/listener.hpp"
+#include "net/static_files.hpp"
 #include "perception/camera_capture.hpp"
 #include "perception/marker_worker.hpp"
 
@@ -161,6 +162,13 @@ int main(int argc, char** argv) {
     hub.startPublisher(options.publisher_on_control_cpu ? control_cpu : -1);
     listener->run();
     std::printf("  web root: %s\n", options.web_root.c_str());
+    if (const auto missing = missingDashboardAssets(options.web_root); !missing.empty()) {
+      std::string list;
+      for (const auto& m : missing) list += (list.empty() ? "" : ", ") + m;
+      std::fprintf(stderr, "capstack-server: the dashboard cannot run, missing under the web root: %s\n"
+                   "  run: %s   (fetches the dashboard's npm modules; the API works without them)\n",
+                   list.c_str(), dashboardPrepareCommand(options.web_root).c_str());
+    }
     const std::string host = endpoint.address().is_v6() ? "[" + endpoint.address().to_string() + "]" : endpoint.address().to_string();
     std::printf("capstack-server: listening on http://%s:%u/ (WebSocket ws://%s:%u/ws)\n", host.c_str(), endpoint.port(),
                 host.c_str(), endpoint.port());

@@ -37,7 +37,9 @@ test('a posted camera frame is shown with its detected tag outlined', async () =
   }, 'the camera view to draw the frame', 20000);
   assert.equal(stats.camera, 'front');
   assert.deepEqual([stats.width, stats.height], [640, 480]);
-  assert.match(await page.textContent('#camera-status'), /front 640×480, frame 1, 1 tag/);
+  assert.match(await page.textContent('#camera-status'), /front 640×480 px, frame 1, 1 tag/);
+  // The Sensors header agrees with the camera view (it said "no stream" while images arrived).
+  assert.equal(await page.textContent('#sensor-summary'), 'camera live');
   // The tag's outline is drawn in the obstacle colour (#ff6b6b) along its detected edge.
   const corner = await page.evaluate(async () => {
     const s = await (await fetch('/api/state')).json();

@@ -89,7 +89,7 @@ test('closest-point lines and capsules are coloured by distance relative to d_s 
   const c = (await state()).capsules[ci];
   const centre = [(c[0] + c[3]) / 2, (c[1] + c[4]) / 2, (c[2] + c[5]) / 2];
   await asOtherClient([{ type: 'set_object', name: 'probe', position: centre, shape: { type: 'sphere', radius: 0.02 } }]);
-  const RED = [0.94, 0.27, 0.27], GREEN = [0.2, 0.78, 0.45];
+  const { NEAR: RED, FAR: GREEN, ACTING } = await import('../../web/src/colors.js');
   const lines = await until(async () => {
     const ls = await page.evaluate(() => { const out = []; for (let k = 0; k < window.capstack.pairLineCount(); k++) out.push(window.capstack.pairLine(k)); return out; });
     return ls.some((l) => l.d !== null && model.pairs[l.pair].b === null && l.d <= model.pairs[l.pair].d_s) ? ls : null;
@@ -99,10 +99,12 @@ test('closest-point lines and capsules are coloured by distance relative to d_s 
     const p = model.pairs.find((x) => x.index === l.pair);
     const rgb = l.rgba.slice(0, 3);
     if (l.d <= p.d_s) { bands[0]++; assert.ok(maxAbsDiff(rgb, RED) < 1e-3, `${p.name} d=${l.d} inside d_s is red: ${rgb}`); }
-    else if (l.d >= p.d_i) { bands[2]++; assert.ok(maxAbsDiff(rgb, GREEN) < 1e-3, `${p.name} d=${l.d} beyond d_i is green: ${rgb}`); assert.ok(l.rgba[3] < 0.5, 'and faint'); }
+    else if (l.d >= p.d_i) { bands[2]++; assert.ok(maxAbsDiff(rgb, GREEN) < 1e-3, `${p.name} d=${l.d} beyond d_i is the far colour: ${rgb}`); assert.ok(l.rgba[3] < 0.9, 'and fainter'); }
     else {
       bands[1]++;
-      assert.ok(maxAbsDiff(rgb, RED) > 0.05 && rgb[0] >= GREEN[0] - 1e-3 && rgb[1] >= 0.67, `${p.name} d=${l.d} between d_s and d_i is amber→green: ${rgb}`);
+      // between the acting (yellow) and the far colour, channel by channel
+      const between = rgb.every((x, c) => x >= Math.min(ACTING[c], GREEN[c]) - 1e-3 && x <= Math.max(ACTING[c], GREEN[c]) + 1e-3);
+      assert.ok(maxAbsDiff(rgb, RED) > 0.05 && between, `${p.name} d=${l.d} between d_s and d_i is yellow→far: ${rgb}`);
     }
   }
   assert.ok(bands[0] >= 1 && bands[2] >= 1, `bands red/amber/green: ${bands}`);
@@ -134,8 +136,11 @@ test('the panels show the link, the controller and the sensors', async () => {
   await until(async () => /ms/.test(await page.textContent('#conn-rtt')), 'a round-trip time');
   assert.match(await page.textContent('#conn-age'), /ms ago/);
   assert.match(await page.textContent('#conn-frames'), /received · \d+ Hz/);
-  assert.match(await page.textContent('#conn-dropped'), /^\d+$/);
-  assert.match(await page.textContent('#explain'), /priority levels/);
+  assert.match(await page.textContent('#conn-dropped'), /^\d+ frames?$/);
+  await page.click('#btn-details');
+  await until(async () => /priority levels/.test(await page.textContent('#status-details')), 'the status details');
+  await page.click('#btn-details');
+  assert.equal(await page.isVisible('#status-details'), false);
   const model = await (await fetch(new URL('api/model', server.url))).json();
   assert.equal(await page.locator('#stack .level').count(), model.stack.length);
   assert.equal(await page.textContent('#skeleton-status'), 'no stream');

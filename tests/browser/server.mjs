@@ -17,10 +17,11 @@ export function serverBinary() {
   return found;
 }
 
-/** Starts the server on a free port (--port 0, read back from its banner). */
-export function startServer({ port = 0, extra = [] } = {}) {
+/** Starts the server on a free port (--port 0, read back from its banner); `webRoot`: the
+ *  dashboard's folder (web/ by default). */
+export function startServer({ port = 0, extra = [], webRoot = path.join(root, 'web') } = {}) {
   const bin = serverBinary();
-  const args = ['--port', String(port), '--bind', '127.0.0.1', '--web-root', path.join(root, 'web'),
+  const args = ['--port', String(port), '--bind', '127.0.0.1', '--web-root', webRoot,
     '--scenario', path.join(root, 'models/reemh/scenario.json'), ...extra];
   const proc = spawn(bin, args, { cwd: root, stdio: ['ignore', 'pipe', 'pipe'] });
   let out = '';

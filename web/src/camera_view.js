@@ -88,10 +88,11 @@ export class CameraView {
       ctx.fillText(`#${tag.id}${tag.object ? ' ' + tag.object : ''}`, top[0] + 4, top[1] - 4);
     }
     this.drawn++;
+    this.onImage?.();
     this.tagsDrawn = (cam.tags || []).length;
     if (this.status) {
       const stale = this.stale.length ? ` — stale: ${this.stale.join(', ')}` : '';
-      this.status.textContent = `${cam.name} ${bmp.width}×${bmp.height}, frame ${cam.frames}, ${this.tagsDrawn} tag${this.tagsDrawn === 1 ? '' : 's'}` +
+      this.status.textContent = `${cam.name} ${bmp.width}×${bmp.height} px, frame ${cam.frames}, ${this.tagsDrawn} tag${this.tagsDrawn === 1 ? '' : 's'}` +
         `, ${(cam.detect_time * 1e3).toFixed(1)} ms${stale}`;
       this.status.className = 'dim small';
     }

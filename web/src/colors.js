@@ -1,10 +1,14 @@
 // Distance colouring shared by the 3-D view, the collision matrix and the plots.
-// d <= d_s: red (inside the security distance), d_s < d < d_i: amber fading to green as the pair
-// leaves the influence distance, d >= d_i: green (the constraint does not act).
+// d <= d_s: red (inside the security distance), d_s < d < d_i: yellow fading to blue as the pair
+// leaves the influence distance, d >= d_i: blue (the constraint does not act).
+// Red, yellow and blue stay apart for deuteranopes and protanopes (red/amber/green did not: the
+// browser test simulates deuteranopia and checks the bands' separation).
 
-export const RED = [0.94, 0.27, 0.27];
-export const AMBER = [0.98, 0.68, 0.16];
-export const GREEN = [0.2, 0.78, 0.45];
+export const BAND_HEX = ['#e8402e', '#f5d63d', '#4b9fe6']; // near, acting, far (also in styles.css)
+const rgb01 = (h) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16) / 255);
+export const NEAR = rgb01(BAND_HEX[0]);
+export const ACTING = rgb01(BAND_HEX[1]);
+export const FAR = rgb01(BAND_HEX[2]);
 export const NEUTRAL = [0.55, 0.68, 0.86];
 
 /** 0 at/inside d_s, 1 at/after d_i. */
@@ -13,22 +17,22 @@ export function closeness(d, ds, di) {
   return Math.min(1, Math.max(0, (d - ds) / (di - ds)));
 }
 
-/** Writes the RGB colour of distance d into out[o..o+2]; returns the band 0 red, 1 amber, 2 green. */
+/** Writes the RGB colour of distance d into out[o..o+2]; returns the band: 0 near, 1 acting, 2 far. */
 export function distanceColor(d, ds, di, out, o = 0) {
   if (d <= ds) {
-    out[o] = RED[0]; out[o + 1] = RED[1]; out[o + 2] = RED[2];
+    out[o] = NEAR[0]; out[o + 1] = NEAR[1]; out[o + 2] = NEAR[2];
     return 0;
   }
   if (d >= di) {
-    out[o] = GREEN[0]; out[o + 1] = GREEN[1]; out[o + 2] = GREEN[2];
+    out[o] = FAR[0]; out[o + 1] = FAR[1]; out[o + 2] = FAR[2];
     return 2;
   }
   const t = closeness(d, ds, di);
-  // amber near d_s, blending into green towards d_i (the first 60 % stays amber-ish)
+  // yellow near d_s, blending into the far colour towards d_i (the first 35 % stays yellow)
   const u = Math.max(0, (t - 0.35) / 0.65);
-  out[o] = AMBER[0] + (GREEN[0] - AMBER[0]) * u;
-  out[o + 1] = AMBER[1] + (GREEN[1] - AMBER[1]) * u;
-  out[o + 2] = AMBER[2] + (GREEN[2] - AMBER[2]) * u;
+  out[o] = ACTING[0] + (FAR[0] - ACTING[0]) * u;
+  out[o + 1] = ACTING[1] + (FAR[1] - ACTING[1]) * u;
+  out[o + 2] = ACTING[2] + (FAR[2] - ACTING[2]) * u;
   return 1;
 }
 

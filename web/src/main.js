@@ -6,11 +6,12 @@ import { SceneView, escapeHtml } from './scene.js';
 import { StackPanel, fmtErr } from './stack.js';
 import { MatrixView } from './matrix.js';
 import { Plot } from './plot.js';
-import { SERIES } from './colors.js';
+import { SERIES, BAND_HEX } from './colors.js';
 import { SensorsPanel } from './sensors.js';
 import { PerfMeter } from './perf.js';
 import { CameraView } from './camera_view.js';
 import { SkeletonOverlay } from './skeleton_overlay.js';
+import { pairLabel, cm, errorUnit, clock } from './names.js';
 
 const $ = (id) => document.getElementById(id);
 const TELEOP_PERIOD = 40; // ms between set_targets while dragging (25 Hz)
@@ -29,7 +30,10 @@ class App {
     this.stateDirty = false;
     this.role = 'observer';
     this.operatorSession = null;
-    this.watchdogReason = null;
+    this.watchdogHolds = 0; // watchdog lapses since this page loaded
+    this.watchdogLi = null; // the events list's one line for them (updated in place)
+    this.statusKey = '';
+    this.stateConnects = -1; // the connection (conn.connects) the last state frame came on
     this.inFlight = 0;
     this.lastLeaseRenewal = 0;
     this.lastTeleopSend = 0;
@@ -51,11 +55,12 @@ class App {
     this.matrix = new MatrixView($('matrix'));
     this.sensors = new SensorsPanel(this.view);
     this.cameraView = new CameraView();
+    this.cameraView.onImage = () => this.sensors.cameraImage();
     this.skeleton = new SkeletonOverlay(this.view, $('skeleton-status'));
     this.plots = {
-      dist: new Plot($('plot-dist'), { title: 'Pair distance', unit: ' cm', scale: 100, digits: 1, min: 0, empty: 'select pairs in the collision matrix' }),
-      err: new Plot($('plot-err'), { title: 'Task error', log: true, unit: '' }),
-      time: new Plot($('plot-time'), { title: 'Tick timing', unit: ' µs', scale: 1e6, digits: 0, log: true }),
+      dist: new Plot($('plot-dist'), { title: 'Pair distance [cm]', unit: ' cm', scale: 100, digits: 1, min: 0, empty: 'select pairs in the collision matrix', missing: 'culled' }),
+      err: new Plot($('plot-err'), { title: 'Task error [m or rad]', log: true, unit: '' }),
+      time: new Plot($('plot-time'), { title: 'Tick timing [µs]', unit: ' µs', scale: 1e6, digits: 0, log: true }),
     };
     this.bindUi();
     this.bindConnection();
@@ -139,6 +144,7 @@ class App {
         this.role = 'observer';
         this.updateRole();
       }
+      this.renderStatus();
     });
     c.addEventListener('disconnected', (e) => {
       this.logEvent(`disconnected (code ${e.detail.code}${e.detail.reason ? ', ' + e.detail.reason : ''})`, 'bad');
@@ -153,6 +159,7 @@ class App {
       for (const p of Object.values(this.plots)) for (const ser of p.series.values()) ser.clear();
     }
     this.state = s;
+    this.stateConnects = this.conn.connects;
     this.stateDirty = true;
     if (s.stack_version !== this.stackVersion) {
       if (this.stackVersion !== -1) this.scheduleModelReload();
@@ -175,7 +182,7 @@ class App {
       for (const i of this.plotPairs) {
         const p = s.pairs.find((x) => x.i === i);
         const mp = this.pairByIndex.get(i);
-        if (mp) this.plots.dist.push(mp.name, SERIES[j % SERIES.length], t, p ? p.d : NaN);
+        if (mp) this.plots.dist.push(mp.name, SERIES[j % SERIES.length], t, p ? p.d : NaN, mp.b == null ? pairLabel(mp, s.objects) : mp.name);
         j++;
       }
     }
@@ -183,7 +190,7 @@ class App {
     for (const lv of s.levels || []) {
       for (const task of lv.tasks) {
         if (task.error > 0 || this.plots.err.series.has(task.name)) {
-          this.plots.err.push(task.name, SERIES[(j + 4) % SERIES.length], t, task.error);
+          this.plots.err.push(task.name, SERIES[(j + 4) % SERIES.length], t, task.error, task.name, ` ${this.taskUnit(task.name)}`);
         }
         j++;
       }
@@ -193,6 +200,7 @@ class App {
       this.plots.time.push('solve', '#ff8a5e', t, s.timing.solve);
       this.plots.time.push('distances', '#7fdbca', t, s.timing.distances);
     }
+    if (this.view.locked !== !!s.estop) this.view.setLocked(!!s.estop);
     this.matrix.update(s);
     this.sensors.onState(s);
     this.cameraView.onState(s);
@@ -208,15 +216,12 @@ class App {
       case 'task_popped': case 'task_removed': case 'task_updated':
         text = `${ev.event.replace('task_', 'task ')} ${ev.task}${who}`; this.scheduleModelReload(); break;
       case 'pair_updated':
-        text = `pair ${ev.pair}: ${ev.enabled ? 'enabled' : 'disabled'}, d_s ${ev.d_s}, d_i ${ev.d_i}, ε ${ev.epsilon}${who}`; this.scheduleModelReload(); break;
+        text = `pair ${ev.pair}: ${ev.enabled ? 'enabled' : 'disabled'}, d_s ${cm(ev.d_s)}, d_i ${cm(ev.d_i)}, ε ${ev.epsilon} m/s${who}`; this.scheduleModelReload(); break;
       case 'object_appeared': case 'object_removed': text = `${ev.event.replace('_', ' ')}: ${ev.object}`; break;
       case 'object_stale': text = `object ${ev.object} is stale (no update within its ttl)`; cls = 'warn'; break;
       case 'estop': text = `E-STOP engaged${who}`; cls = 'bad'; break;
       case 'estop_released': text = `e-stop released${who}`; break;
-      case 'watchdog':
-        this.watchdogReason = ev.state === 'lapsed' ? ev.reason : null;
-        text = ev.state === 'lapsed' ? `watchdog: robot holds (${ev.reason?.replace(/_/g, ' ')})` : 'watchdog recovered: following targets again';
-        cls = ev.state === 'lapsed' ? 'warn' : ''; break;
+      case 'watchdog': this.onWatchdog(ev); return;
       case 'operator':
         this.operatorSession = ev.session;
         text = ev.state === 'taken' ? `operator role taken by session ${ev.session}${ev.session === this.conn.session ? ' (you)' : ''}` : 'operator role released';
@@ -226,6 +231,29 @@ class App {
       case 'shutdown': text = 'server shutting down'; cls = 'bad'; break;
     }
     this.logEvent(text, cls, ev.time);
+  }
+
+  /** Watchdog lapses come in bursts under load (hold, recover, hold... every few tenths of a
+   *  second): one line in the events list counts them and says the latest state. */
+  onWatchdog(ev) {
+    const lapsed = ev.state === 'lapsed';
+    if (lapsed) this.watchdogHolds++;
+    const now = performance.now();
+    let li = this.watchdogLi;
+    if (!li || !li.isConnected || now - this.watchdogLiAt > 60000) {
+      li = this.watchdogLi = this.logEvent('', '', ev.time);
+      this.watchdogFirst = this.watchdogHolds - (lapsed ? 1 : 0);
+    } else if (li !== li.parentNode.firstChild) li.parentNode.prepend(li);
+    this.watchdogLiAt = now;
+    if (lapsed) this.watchdogLastReason = ev.reason;
+    const n = this.watchdogHolds - this.watchdogFirst;
+    const why = (this.watchdogLastReason || 'no lease').replace(/_/g, ' ');
+    li.className = `watchdog${lapsed ? ' warn' : ''}`;
+    li.dataset.holds = String(n);
+    if (ev.time !== undefined) li.title = `controller time ${ev.time.toFixed(2)} s`;
+    li.innerHTML = `<span class="t">${clock()}</span>watchdog: robot held ${n}× (${escapeHtml(why)}) — ` +
+      (lapsed ? 'holding now' : 'following the targets again');
+    this.renderStatus();
   }
 
   /** Sends a command; errors are shown as a toast. Resolves with the ack or null. */
@@ -248,15 +276,13 @@ class App {
   updateRole() {
     const me = this.isOperator();
     this.role = me ? 'operator' : 'observer';
-    const badge = $('role-badge');
-    badge.className = `badge ${me ? 'operator' : this.operatorSession != null ? 'other' : ''}`;
-    badge.textContent = me ? 'you are the operator' : this.operatorSession != null ? `operator: session ${this.operatorSession}` : 'observer · no operator';
     const b = $('btn-operator');
     b.textContent = me ? 'Give back' : 'Take operator';
     b.classList.toggle('holding', me);
     b.title = me ? 'Release the operator role (the robot holds until someone takes it)' : 'Take the operator role (needed to move targets, edit the stack and pairs)';
     this.view.setGizmoEnabled($('opt-gizmos').checked);
     $('btn-release').disabled = !me || !(this.state && this.state.estop);
+    this.renderStatus();
   }
 
   async toggleOperator() {
@@ -355,11 +381,19 @@ class App {
     $('opt-frames').addEventListener('change', (e) => this.view.setShowFrames(e.target.checked));
     $('opt-far').addEventListener('change', (e) => { this.view.showFarPairs = e.target.checked; if (this.state) this.view.applyState(this.state); });
     $('opt-gizmos').addEventListener('change', (e) => this.view.setGizmoEnabled(e.target.checked));
+    $('opt-dist').addEventListener('change', (e) => this.view.setDistanceLabels(e.target.checked));
+    $('btn-details').addEventListener('click', () => {
+      const d = $('status-details');
+      d.hidden = !d.hidden;
+      $('btn-details').setAttribute('aria-expanded', String(!d.hidden));
+      this.renderStatus(true);
+    });
     $('btn-view-reset').addEventListener('click', () => {
       this.view.resetCamera();
     });
     this.view.addEventListener('dragstart', (e) => {
-      if (!this.isOperator()) this.toast('Take the operator role to move targets');
+      if (this.view.locked) this.toast('Targets are locked while the e-stop is engaged');
+      else if (!this.isOperator()) this.toast('Take the operator role to move targets');
       this.lastTeleopSend = 0;
       e.detail.lastSent = null;
     });
@@ -421,7 +455,7 @@ class App {
     const p = this.pairByIndex?.get(this.selectedPair);
     $('pair-editor').hidden = !p;
     if (!p) return;
-    $('pe-name').textContent = p.name;
+    $('pe-name').textContent = pairLabel(p, this.state?.objects);
     if (!this.pairEdits.has('pe-enabled')) $('pe-enabled').checked = p.enabled;
     $('pe-plot').checked = this.plotPairs.has(p.index);
     for (const [id, k] of [['pe-eps', 'epsilon'], ['pe-ds', 'd_s'], ['pe-di', 'd_i']]) {
@@ -445,19 +479,22 @@ class App {
       const p = this.pairByIndex?.get(i);
       if (p) { ds.add(p.d_s); di.add(p.d_i); }
     }
-    for (const v of ds) refs.push({ value: v, color: '#ef4444', label: `d_s ${(v * 100).toFixed(1)} cm` });
-    for (const v of di) refs.push({ value: v, color: '#f9ad29aa', label: `d_i ${(v * 100).toFixed(1)} cm`, dash: [2, 4] });
+    for (const v of ds) refs.push({ value: v, color: BAND_HEX[0], label: `d_s ${cm(v)}` });
+    for (const v of di) refs.push({ value: v, color: `${BAND_HEX[1]}cc`, label: `d_i ${cm(v)}`, dash: [2, 4] });
     this.plots.dist.setRefs(refs);
   }
 
+  /** One line in the events list, stamped with the wall-clock time it arrived (one format for
+   *  the page's and the server's events; the server's control time is in its tooltip). */
   logEvent(text, cls = '', time) {
     const ul = $('events');
     const li = document.createElement('li');
     if (cls) li.className = cls;
-    const t = time !== undefined ? `${time.toFixed(2)} s` : new Date().toLocaleTimeString();
-    li.innerHTML = `<span class="t">${t}</span>${escapeHtml(text)}`;
+    if (time !== undefined) li.title = `controller time ${time.toFixed(2)} s`;
+    li.innerHTML = `<span class="t">${clock()}</span>${escapeHtml(text)}`;
     ul.prepend(li);
     while (ul.children.length > 80) ul.lastChild.remove();
+    return li;
   }
 
   toast(text, kind = '') {
@@ -507,13 +544,13 @@ class App {
     }
     $('perf').textContent = `${this.fps.toFixed(0)} fps · JS ${workMs.toFixed(1)} ms/frame · ${this.view.renderer.info.render.calls} draws` +
       (this.view.pixelRatio < this.view.maxPixelRatio ? ` · resolution ×${this.view.pixelRatio.toFixed(1)}` : '');
-    $('conn-session').textContent = c.session != null ? `${c.session} · ${this.role}` : '—';
-    $('conn-rtt').textContent = Number.isFinite(c.rtt) ? `${(c.rtt * 1000).toFixed(1)} ms (last ${(c.rttLast * 1000).toFixed(1)})` : '—';
+    $('conn-session').textContent = c.session != null ? `#${c.session} · ${this.role}` : '—';
+    $('conn-rtt').textContent = Number.isFinite(c.rtt) ? `${(c.rtt * 1000).toFixed(1)} ms (last ${(c.rttLast * 1000).toFixed(1)} ms)` : '—';
     const age = c.frameAge();
     $('conn-age').textContent = Number.isFinite(age) ? `${(age * 1000).toFixed(0)} ms ago` : 'none yet';
     $('conn-age').className = age > 0.5 ? 'warn' : '';
     $('conn-frames').textContent = `${c.framesReceived} received · ${c.receiveRate().toFixed(0)} Hz`;
-    $('conn-dropped').textContent = String(c.framesDropped);
+    $('conn-dropped').textContent = `${c.framesDropped} frame${c.framesDropped === 1 ? '' : 's'}`;
     if (c.state === 'waiting') $('conn-pill').textContent = `reconnecting in ${Math.max(0, (c.reconnectAt - now) / 1000).toFixed(1)} s`;
     const s = this.state;
     if (s) $('conn-control').textContent = `tick ${s.tick} · t ${s.time.toFixed(1)} s · ${s.status} (${s.iterations} it) · jitter ${(s.timing.jitter * 1e6).toFixed(0)} µs`;
@@ -523,57 +560,134 @@ class App {
       c.send('subscribe', { ...c.subscription }).catch(() => {});
     }
     if (s) this.stackPanel.update(s);
-    $('btn-estop').classList.toggle('engaged', !!(s && s.estop));
     $('btn-release').disabled = !this.isOperator() || !(s && s.estop);
     this.refreshPairEditorDistance();
-    this.explain();
+    this.renderStatus();
   }
 
   refreshPairEditorDistance() {
     if (this.selectedPair === undefined || !this.state) return;
     const sp = this.state.pairs.find((p) => p.i === this.selectedPair);
-    $('pe-d').textContent = sp ? `d = ${(sp.d * 100).toFixed(1)} cm${sp.active ? ' · active' : ''}` : 'culled (far apart)';
+    $('pe-d').textContent = sp ? `d = ${cm(sp.d)}${sp.active ? ' · active' : ''}`
+      : 'd not computed: culled (the bounding spheres are far apart)';
   }
 
-  /** One or two sentences on what the controller is doing right now. */
-  explain() {
-    const el = $('explain');
+  taskUnit(name) {
+    for (const lv of this.model?.stack || []) for (const t of lv) if (t.name === name) return errorUnit(t.type);
+    return '';
+  }
+
+  /** One reading of the connection, the role, the lease and the robot: the top bar, the role
+   *  badge, the watchdog indicator, the E-STOP button and the view's banner are all drawn from it,
+   *  so they cannot contradict each other. */
+  status() {
     const c = this.conn, s = this.state, m = this.model;
+    const open = c.state === 'open';
+    const live = open && !!s && !!m && this.stateConnects === c.connects; // a frame of this connection
+    const me = this.isOperator();
+    const op = live ? s.operator : null;
+    const role = !open ? 'offline' : me ? 'operator' : op != null ? 'other' : 'observer';
+    let robot = 'unknown';
+    if (live) robot = s.estop ? 'estop' : s.watchdog ? 'holding' : 'following';
+    const lease = !live || op == null ? 'none' : s.watchdog ? 'lapsed' : 'live';
+    let headline, next = '', level = '';
+    if (!open) {
+      level = 'bad';
+      headline = c.state === 'waiting'
+        ? `Not connected to the controller — retrying in ${Math.max(0, (c.reconnectAt - performance.now()) / 1000).toFixed(1)} s.`
+        : 'Connecting to the controller…';
+      next = 'The view shows the last known state; this page cannot stop the robot until it is connected.';
+    } else if (!live) {
+      headline = this.modelError ? `Connected, but the robot model does not load (${this.modelError}); retrying…` : 'Connected — waiting for the robot\u2019s state…';
+    } else if (robot === 'estop') {
+      level = 'bad';
+      headline = 'E-STOP engaged: the robot is stopped (every joint velocity is zero).';
+      next = me ? 'When it is safe, press Release. The targets are locked until then.'
+        : op == null ? 'To release it, take the operator role, then press Release.' : `The operator (session ${op}) can release it.`;
+    } else if (robot === 'holding') {
+      level = 'warn';
+      if (me) {
+        headline = 'The robot holds still: your operator lease lapsed.';
+        next = 'It follows your targets again as soon as this page\u2019s heartbeats reach the server.';
+      } else if (op != null) {
+        headline = `The robot holds still: the operator\u2019s lease (session ${op}) lapsed.`;
+        next = 'Wait for the operator, or take the role when they give it back.';
+      } else {
+        headline = 'The robot holds still: nobody is operating it.';
+        next = 'Take the operator role to drag the yellow targets.';
+      }
+    } else if (me) {
+      headline = 'The robot follows your targets.';
+      next = 'Drag a yellow target to move it; Esc or Space stops it.';
+    } else if (op != null) {
+      headline = `The robot follows the targets of the operator (session ${op}).`;
+      next = 'You are watching. Esc or Space stops the robot.';
+    } else {
+      headline = 'The robot follows its targets.';
+      next = 'Take the operator role to drag the yellow targets.';
+    }
+    return { conn: c.state, role, robot, lease, operator: op, headline, next, level, holds: this.watchdogHolds };
+  }
+
+  /** Draws the status everywhere it is shown (at 4 Hz and on every change of role or link). */
+  renderStatus(force = false) {
+    const st = this.status(), s = this.state;
+    this.shownStatus = st;
+    const key = `${st.conn}|${st.role}|${st.robot}|${st.lease}|${st.operator}|${st.headline}|${st.holds}`;
+    const detailsOpen = !$('status-details').hidden;
+    if (key === this.statusKey && !force && !detailsOpen) return;
+    this.statusKey = key;
+    const h = $('status-headline');
+    h.textContent = st.headline;
+    h.className = `headline ${st.level}`;
+    $('status-next').textContent = st.next;
+    const badge = $('role-badge');
+    const lapsed = st.role === 'operator' && st.lease === 'lapsed';
+    badge.className = `badge ${st.role === 'operator' ? 'operator' : st.role === 'other' ? 'other' : ''}${lapsed ? ' lapsed' : ''}`;
+    badge.textContent = st.role === 'offline' ? 'offline' : st.role === 'operator' ? (lapsed ? 'you are the operator · lease lapsed' : 'you are the operator')
+      : st.role === 'other' ? `operator: session ${st.operator}${st.lease === 'lapsed' ? ' · lease lapsed' : ''}` : 'observer · no operator';
+    const wd = $('conn-watchdog');
+    wd.textContent = st.robot === 'unknown' ? '—' : `${st.robot === 'holding' ? 'robot holds' : st.robot === 'estop' ? 'e-stop' : 'robot follows'} · ${st.holds} hold${st.holds === 1 ? '' : 's'} since this page connected`;
+    wd.className = st.robot === 'holding' ? 'warn' : '';
+    // The E-STOP is armed only when this page can reach the controller.
+    const estop = $('btn-estop');
+    const armed = st.conn === 'open';
+    estop.disabled = !armed;
+    estop.title = armed ? 'Emergency stop: every joint velocity is zero from the next tick (shortcut: Esc or Space)'
+      : 'Not armed: the dashboard is not connected to the controller';
+    $('estop-hint').textContent = armed ? 'Esc / Space' : 'not armed';
+    estop.classList.toggle('engaged', st.robot === 'estop');
     const msg = $('view-msg');
-    if (c.state !== 'open') {
-      el.innerHTML = `<span class="bad">Not connected</span> — ${c.state === 'waiting' ? 'retrying with back-off' : 'connecting'}; the view shows the last known state.`;
+    if (st.conn !== 'open') {
       msg.hidden = false;
       msg.className = 'overlay-msg';
-      msg.textContent = c.state === 'waiting' ? 'Connection lost — reconnecting…' : 'Connecting…';
-      return;
-    }
-    if (!s || !m) {
-      el.textContent = this.modelError ? `Waiting for /api/model (${this.modelError})…` : 'Waiting for the first state frame…';
-      return;
-    }
-    if (s.estop) {
+      msg.textContent = st.conn === 'waiting' ? 'Connection lost — reconnecting…' : 'Connecting…';
+    } else if (st.robot === 'estop') {
       msg.hidden = false;
       msg.className = 'overlay-msg is-estop';
-      msg.textContent = 'E-STOP — every joint velocity is zero';
+      msg.textContent = 'E-STOP — every joint velocity is zero; targets locked';
     } else msg.hidden = true;
-    const parts = [];
-    if (s.estop) parts.push('<span class="bad">E-stop engaged:</span> every joint velocity is zero until the operator releases it.');
-    else if (s.watchdog) parts.push(`<span class="warn">Holding still:</span> ${this.watchdogReason === 'operator_released' ? 'the operator gave the role back' : this.watchdogReason === 'operator_disconnected' ? 'the operator disconnected' : this.watchdogReason === 'lease_timeout' ? "the operator's lease lapsed" : 'no live operator lease'} — take the operator role to drive it.`);
-    else if (s.held) parts.push('<span class="warn">Velocities held at zero this tick.</span>');
+    if (detailsOpen) $('status-details').innerHTML = this.details(st, s);
+  }
+
+  /** The technical sentences behind the status line (shown by "details"). */
+  details(st, s) {
+    const m = this.model;
+    const parts = [`<b>Link:</b> ${escapeHtml(st.conn)}; role: ${escapeHtml(st.role)}; operator lease: ${escapeHtml(st.lease)}; ` +
+      `watchdog holds since this page connected: ${st.holds}.`];
+    if (!s || !m || st.robot === 'unknown') return parts.join('<br>');
     const active = s.pairs.filter((p) => p.active);
-    const evalN = s.pairs.length;
     let closest = null;
     for (const p of s.pairs) if (!closest || p.d < closest.d) closest = p;
-    const lvN = m.stack.length;
     let worst = null;
     for (const lv of s.levels) for (const t of lv.tasks) if (t.error > 0 && (!worst || t.error > worst.error)) worst = t;
-    parts.push(`<b>${lvN} priority levels</b> solved at ${m.rate} Hz (${s.status}, ${s.iterations} it, ${(s.timing.total * 1e6).toFixed(0)} µs/tick).`);
-    parts.push(`${evalN} of ${evalN + s.culled} pairs evaluated; ` +
+    parts.push(`<b>${m.stack.length} priority levels</b> solved at ${m.rate} Hz (${escapeHtml(s.status)}, ${s.iterations} iterations, ${(s.timing.total * 1e6).toFixed(0)} µs per tick).`);
+    const cp = closest && this.pairByIndex?.get(closest.i);
+    parts.push(`${s.pairs.length} of ${s.pairs.length + s.culled} pairs evaluated (the others culled: bounding spheres far apart); ` +
       (active.length ? `<span class="warn">${active.length} collision constraint${active.length > 1 ? 's' : ''} active</span>` : 'no collision constraint active') +
-      (closest ? ` — closest <b>${escapeHtml(closest.name)}</b> ${(closest.d * 100).toFixed(1)} cm` : '') + '.');
-    if (worst) parts.push(`Largest task error: <b>${escapeHtml(worst.name)}</b> ${fmtErr(worst.error)}.`);
-    if (!this.isOperator() && !s.estop && !s.watchdog) parts.push(s.operator == null ? 'Take the operator role to drag the yellow targets.' : '');
-    el.innerHTML = parts.join(' ');
+      (closest ? ` — closest <b>${escapeHtml(cp ? pairLabel(cp, s.objects) : closest.name)}</b> at ${cm(closest.d)}` : '') + '.');
+    if (worst) parts.push(`Largest task error: <b>${escapeHtml(worst.name)}</b> ${fmtErr(worst.error)} ${this.taskUnit(worst.name)}.`);
+    return parts.join('<br>');
   }
 
   // ------------------------------------------------------------------ read-only test hook
@@ -590,6 +704,13 @@ class App {
         rate: app.conn.receiveRate(), subscription: { ...app.conn.subscription },
         backoff: [...app.conn.backoff], lastBackoff: [...(app.conn.lastBackoff || [])] }),
       role: () => app.role,
+      /** The status the top bar, badge, watchdog indicator and E-STOP were last drawn from. */
+      status: () => ({ ...(app.shownStatus || app.status()) }),
+      /** Where the last draw of a plot put its plot area and reference lines (CSS px in the canvas). */
+      plotGeometry: (name) => (app.plots[name].geom ? JSON.parse(JSON.stringify(app.plots[name].geom)) : null),
+      /** The collision matrix's row and column labels as drawn (CSS px in the canvas). */
+      matrixLabels: () => app.matrix.labelRects.map((r) => ({ ...r })),
+      targetsLocked: () => app.view.locked,
       lastState: () => app.state && JSON.parse(JSON.stringify({ seq: app.state.seq, q: app.state.q, estop: app.state.estop, operator: app.state.operator,
         watchdog: app.state.watchdog, targets: app.state.targets, capsules: app.state.capsules, links: app.state.links,
         pairs: app.state.pairs, objects: app.state.objects })),

@@ -2,6 +2,9 @@
 // each cell a pair of /api/model coloured by its distance in the latest state frame.
 
 import { distanceCss } from './colors.js';
+import { pairLabel, cm } from './names.js';
+
+const OBJECT_LABEL_MAX = 'empty slot 00'; // the longest object column label drawn (longer names are cut with …)
 
 export class MatrixView extends EventTarget {
   constructor(canvas) {
@@ -14,6 +17,8 @@ export class MatrixView extends EventTarget {
     this.selected = -1;
     this.hover = -1;
     this.plotted = new Set();
+    this.labelRects = []; // {kind, text, x, y, w, h} of the labels drawn (test hook)
+    this.objects = [];
     this.dirty = true;
     canvas.addEventListener('click', (e) => {
       const i = this.pairAt(e);
@@ -25,10 +30,15 @@ export class MatrixView extends EventTarget {
       if (i !== this.hover) { this.hover = i; this.dirty = true; }
       const p = i >= 0 ? this.model.pairs[this.pos.get(i)] : null;
       const d = i >= 0 ? this.dist[i] : NaN;
-      canvas.title = p ? `${p.name}: ${Number.isFinite(d) ? (d * 100).toFixed(1) + ' cm' : 'culled (far)'}` +
-        `${p.enabled ? '' : ' — disabled'}\nd_s ${p.d_s} · d_i ${p.d_i} · ε ${p.epsilon}` : '';
+      canvas.title = p ? `${pairLabel(p, this.objects)}: ${Number.isFinite(d) ? 'd = ' + cm(d) : 'd not computed (culled: bounding spheres far apart)'}` +
+        `${p.enabled ? '' : ' — disabled'}\nd_s ${cm(p.d_s)} · d_i ${cm(p.d_i)} · ε ${p.epsilon} m/s` : '';
     });
     canvas.addEventListener('pointerleave', () => { this.hover = -1; this.dirty = true; });
+    // The side panel's width follows the window's: so does the cell size.
+    new ResizeObserver(() => {
+      const w = canvas.parentElement.clientWidth;
+      if (this.model && w !== this.wrapW) { this.wrapW = w; this.layout(); this.dirty = true; }
+    }).observe(canvas.parentElement);
   }
 
   setModel(model) {
@@ -62,11 +72,20 @@ export class MatrixView extends EventTarget {
     this.dirty = true;
   }
 
+  /** Cell size from the panel's width; column labels stand upright (one cell wide each, so they
+   *  cannot overlap) in a font no taller than a cell, and the label margins fit the longest label. */
   layout() {
     const wrapW = this.canvas.parentElement.clientWidth || 350;
-    this.labelW = 78;
-    this.labelH = 64;
+    const ctx = this.ctx;
+    const rowFont = 11;
+    ctx.font = `${rowFont}px system-ui, sans-serif`;
+    this.labelW = Math.ceil(Math.max(...this.names.map((x) => ctx.measureText(short(x)).width), 20)) + 8;
     this.cs = Math.max(8, Math.min(16, Math.floor((wrapW - this.labelW - 4) / Math.max(1, this.cols))));
+    this.font = Math.min(11, this.cs - 1);
+    ctx.font = `${this.font}px system-ui, sans-serif`;
+    this.colTextMax = Math.ceil(Math.max(ctx.measureText(OBJECT_LABEL_MAX).width, ...this.names.map((x) => ctx.measureText(short(x)).width)));
+    this.labelH = this.colTextMax + 8;
+    this.rowFont = Math.min(rowFont, this.cs);
     const w = this.labelW + this.cols * this.cs + 2, h = this.labelH + this.names.length * this.cs + 2;
     const dpr = Math.min(window.devicePixelRatio || 1, 2);
     this.canvas.width = Math.round(w * dpr);
@@ -93,6 +112,7 @@ export class MatrixView extends EventTarget {
       if (p.i < this.dist.length) { this.dist[p.i] = p.d; this.active[p.i] = p.active ? 1 : 0; }
     }
     // Object names by slot (the column of an object pair is its slot).
+    this.objects = s.objects || [];
     const names = this.objectNames || (this.objectNames = []);
     names.length = 0;
     for (const o of s.objects || []) if (o.slot != null) names[o.slot] = o.name;
@@ -115,24 +135,33 @@ export class MatrixView extends EventTarget {
     const n = this.names.length;
     ctx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
     ctx.clearRect(0, 0, this.canvas.width, this.canvas.height);
-    ctx.font = `${Math.min(11, cs)}px system-ui, sans-serif`;
+    ctx.font = `${this.rowFont}px system-ui, sans-serif`;
     ctx.fillStyle = '#8194a9';
     ctx.textAlign = 'right';
     ctx.textBaseline = 'middle';
     const hoverCell = this.hover >= 0 ? this.cellOf.get(this.hover) : null;
+    const rects = this.labelRects;
+    rects.length = 0;
     for (let r = 0; r < n; r++) {
       ctx.fillStyle = hoverCell && hoverCell[0] === r ? '#d7e0ea' : '#8194a9';
-      ctx.fillText(short(this.names[r]), labelW - 4, labelH + r * cs + cs / 2);
+      const text = short(this.names[r]), w = ctx.measureText(text).width, y = labelH + r * cs + cs / 2;
+      ctx.fillText(text, labelW - 4, y);
+      rects.push({ kind: 'row', text, x: labelW - 4 - w, y: y - this.rowFont / 2, w, h: this.rowFont });
     }
+    ctx.font = `${this.font}px system-ui, sans-serif`;
     for (let c = 0; c < this.cols; c++) {
+      const x = labelW + c * cs + cs / 2, y = labelH - 4;
       ctx.save();
-      ctx.translate(labelW + c * cs + cs / 2, labelH - 4);
-      ctx.rotate(-Math.PI / 3);
+      ctx.translate(x, y);
+      ctx.rotate(-Math.PI / 2);
       ctx.textAlign = 'left';
+      ctx.textBaseline = 'middle';
       ctx.fillStyle = hoverCell && hoverCell[1] === c ? '#d7e0ea' : c >= n ? '#b58cff' : '#8194a9';
-      const label = c < n ? short(this.names[c]) : (this.objectNames?.[c - n] ?? `object ${c - n}`);
-      ctx.fillText(label, 0, 0);
+      const text = fitText(ctx, c < n ? short(this.names[c]) : (this.objectNames?.[c - n] ?? `empty slot ${c - n}`), this.colTextMax);
+      ctx.fillText(text, 0, 0);
       ctx.restore();
+      const w = ctx.measureText(text).width;
+      rects.push({ kind: 'column', text, x: x - this.font / 2, y: y - w, w: this.font, h: w });
     }
     // object column separator
     ctx.strokeStyle = '#3a4d63';
@@ -178,6 +207,14 @@ export class MatrixView extends EventTarget {
       }
     }
   }
+}
+
+/** text, cut with … to at most maxW pixels in the context's font. */
+function fitText(ctx, text, maxW) {
+  if (ctx.measureText(text).width <= maxW) return text;
+  let t = text;
+  while (t.length > 1 && ctx.measureText(t + '…').width > maxW) t = t.slice(0, -1);
+  return t + '…';
 }
 
 function short(name) {

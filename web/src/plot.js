@@ -4,6 +4,8 @@
 export class Series {
   constructor(name, color, capacity) {
     this.name = name;
+    this.label = name; // shown in the legend (an object pair's object name can change)
+    this.unit = null; // the legend's unit (null: the plot's)
     this.color = color;
     this.t = new Float64Array(capacity);
     this.v = new Float32Array(capacity);
@@ -23,7 +25,8 @@ export class Series {
 }
 
 export class Plot {
-  /** opts: {title, unit, scale (value multiplier for display), log, window (s), capacity, min, max} */
+  /** opts: {title, unit, scale (value multiplier for display), log, window (s), capacity, min, max,
+   *  empty (text without series), missing (legend text for a series whose last value is NaN)} */
   constructor(canvas, opts = {}) {
     this.canvas = canvas;
     this.ctx = canvas.getContext('2d');
@@ -45,8 +48,11 @@ export class Plot {
 
   remove(name) { this.series.delete(name); this.dirty = true; }
 
-  push(name, color, t, v) {
-    this.ensure(name, color).push(t, v);
+  push(name, color, t, v, label = name, unit = null) {
+    const s = this.ensure(name, color);
+    s.label = label;
+    s.unit = unit;
+    s.push(t, v);
     this.now = Math.max(this.now, t);
     this.dirty = true;
   }
@@ -74,6 +80,9 @@ export class Plot {
     ctx.clearRect(0, 0, W, H);
     const L = 46, R = 8, T = 20, B = 18;
     const pw = W - L - R, ph = H - T - B;
+    // Where things went (the layout test checks the plot area and its reference lines fit).
+    const geom = this.geom || (this.geom = { W: 0, H: 0, L, T, pw: 0, ph: 0, refs: [] });
+    geom.W = W; geom.H = H; geom.pw = pw; geom.ph = ph; geom.refs.length = 0;
     if (pw < 20 || ph < 20) return;
     const t1 = this.now, t0 = t1 - opts.window;
 
@@ -133,12 +142,14 @@ export class Plot {
     for (let s = Math.ceil(t0 / 5) * 5; s <= t1; s += 5) {
       const x = Math.round(xOf(s)) + 0.5;
       ctx.beginPath(); ctx.moveTo(x, T); ctx.lineTo(x, T + ph); ctx.stroke();
-      ctx.fillText(`${s.toFixed(0)} s`, x, T + ph + 3);
+      const label = `${s.toFixed(0)} s`, half = ctx.measureText(label).width / 2;
+      if (x - half >= 0 && x + half <= W) ctx.fillText(label, x, T + ph + 3);
     }
 
     // reference lines
     for (const r of this.refs) {
       const y = yOf(r.value * opts.scale);
+      geom.refs.push({ label: r.label, y });
       ctx.save();
       ctx.strokeStyle = r.color;
       ctx.setLineDash(r.dash || [5, 4]);
@@ -185,7 +196,7 @@ export class Plot {
     let wMax = 0;
     const labels = [];
     for (const s of this.series.values()) {
-      const label = `${s.name}  ${Number.isFinite(s.last) ? fmt(s.last * opts.scale, opts) : '–'}${opts.unit}`;
+      const label = `${s.label}  ${Number.isFinite(s.last) ? fmt(s.last * opts.scale, opts) + (s.unit ?? opts.unit) : opts.missing || '–'}`;
       labels.push([s.color, label]);
       wMax = Math.max(wMax, ctx.measureText(label).width);
     }

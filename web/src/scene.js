@@ -13,6 +13,7 @@ import { TransformControls } from 'three/addons/controls/TransformControls.js';
 import { distanceColor, NEUTRAL } from './colors.js';
 import { solidMaterial, lineMaterial, floorGrid, unitCapsuleGeometry, unitBoxGeometry, SolidBatch, LineBatch } from './batches.js';
 import { ResolutionGovernor } from './resolution.js';
+import { pairLabel, cm } from './names.js';
 
 const Y = new THREE.Vector3(0, 1, 0);
 const MAX_SKELETON_JOINTS = 64;
@@ -26,6 +27,9 @@ const TARGET_COLOR = lin(0xffd166), CURRENT_COLOR = lin(0x5eb1ff);
 const FRAME_RGB = [[1, 0.3, 0.3], [0.3, 1, 0.4], [0.35, 0.55, 1]];
 const ORIGIN = [0, 0, 0], WORLD_AXES = [[0.25, 0, 0], [0, 0.25, 0], [0, 0, 0.25]];
 const TARGET_RADIUS = 0.018;
+const LOCKED_COLOR = lin(0x9aa3ad);
+const DISTANCE_LABELS = 3; // the nearest pairs labelled with their distance (option "distances")
+const LABEL_GAP = 2; // px between labels moved apart
 // three's capsule and our unit capsule lie along y; capsule objects along their z
 const Y_TO_Z = new THREE.Quaternion().setFromAxisAngle(new THREE.Vector3(1, 0, 0), Math.PI / 2);
 
@@ -107,6 +111,18 @@ export class SceneView extends EventTarget {
     this.lastState = null;
     this.hoverPair = -1;
     this.capsuleMin = new Float32Array(0);
+    this.locked = false; // targets locked (e-stop)
+    this.showDistances = false;
+    this.nearest = new Int32Array(DISTANCE_LABELS).fill(-1); // draw slots of the nearest pairs
+    this.distLabels = [];
+    for (let k = 0; k < DISTANCE_LABELS; k++) {
+      const el = document.createElement('div');
+      el.className = 'dist-label';
+      el.hidden = true;
+      container.appendChild(el);
+      this.distLabels.push({ el, slot: -1, text: '', w: 0, h: 0, x: 0, y: 0, shown: false });
+    }
+    this.placed = []; // label rectangles of the current render (reused)
 
     this.tooltip = document.createElement('div');
     this.tooltip.className = 'tooltip';
@@ -156,6 +172,12 @@ export class SceneView extends EventTarget {
     this.canvas.style.height = h + 'px';
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();
+    // The view's own controls, which labels keep clear of (they only move when the view resizes).
+    const box = this.container.getBoundingClientRect();
+    this.chrome = [...this.container.querySelectorAll('.view-toolbar, .view-foot')].map((el) => {
+      const r = el.getBoundingClientRect();
+      return { x: r.left - box.left, y: r.top - box.top, w: r.width, h: r.height };
+    });
     this.invalidate();
   }
 
@@ -237,6 +259,8 @@ export class SceneView extends EventTarget {
     const rgb = this.rgb;
     let k = 0;
     const capacity = this.pairSlot.length;
+    this.nearest.fill(-1);
+    this.nearestD = this.nearestD || new Float64Array(DISTANCE_LABELS);
     for (let j = 0; j < pairs.length && k < capacity; j++) {
       const p = pairs[j];
       const mp = this.pairIndex.get(p.i);
@@ -248,14 +272,15 @@ export class SceneView extends EventTarget {
       if (ca >= 0 && rel < min[ca]) { min[ca] = rel; minBand[ca] = band; }
       if (cb >= 0 && rel < min[cb]) { min[cb] = rel; minBand[cb] = band; }
       if (band === 2 && !this.showFarPairs && p.i !== this.hoverPair) continue;
-      lines.add(p.a, 0, p.b, 0, rgb[0], rgb[1], rgb[2], band === 0 ? 1 : band === 1 ? 0.95 : 0.22);
+      lines.add(p.a, 0, p.b, 0, rgb[0], rgb[1], rgb[2], band === 0 ? 1 : band === 1 ? 0.95 : 0.5);
+      this.rankNearest(k, p.d);
       const o = k * 6;
       wpos[o] = p.a[0]; wpos[o + 1] = p.a[1]; wpos[o + 2] = p.a[2];
       wpos[o + 3] = p.b[0]; wpos[o + 4] = p.b[1]; wpos[o + 5] = p.b[2];
       const c = k * 8;
       for (let v = 0; v < 2; v++) {
         wcol[c + 4 * v] = rgb[0]; wcol[c + 4 * v + 1] = rgb[1]; wcol[c + 4 * v + 2] = rgb[2];
-        wcol[c + 4 * v + 3] = band === 2 ? 0.0 : 1;
+        wcol[c + 4 * v + 3] = band === 2 ? 0.6 : 1;
       }
       this.pairSlot[k] = p.i;
       k++;
@@ -304,6 +329,30 @@ export class SceneView extends EventTarget {
     this.lineBase = lines.n;
     this.updateTargets(s.targets || {});
     this.updateSkeleton(s.skeleton || null);
+  }
+
+  /** Keeps the draw slots of the DISTANCE_LABELS smallest distances (insertion into a tiny list). */
+  rankNearest(slot, d) {
+    const n = this.nearest, nd = this.nearestD;
+    for (let j = 0; j < n.length; j++) {
+      if (n[j] < 0 || d < nd[j]) {
+        for (let m = n.length - 1; m > j; m--) { n[m] = n[m - 1]; nd[m] = nd[m - 1]; }
+        n[j] = slot; nd[j] = d;
+        return;
+      }
+    }
+  }
+
+  setDistanceLabels(on) {
+    this.showDistances = on;
+    this.invalidate();
+  }
+
+  /** While the e-stop is engaged the targets are locked: no gizmo, grey balls, labels say so. */
+  setLocked(on) {
+    this.locked = on;
+    if (on && this.activeDrag) { this.activeDrag.gizmo.dragging = false; this.orbit.enabled = true; }
+    this.setGizmoEnabled(this.gizmosEnabled ?? true);
   }
 
   /** One RGB triad (x, y, z axes, 8 cm) per link pose of the state frame, into the line batch. */
@@ -434,6 +483,7 @@ export class SceneView extends EventTarget {
     if (h.dragging) { this.orbit.enabled = true; this.activeDrag = null; }
     h.gizmo.detach();
     h.gizmo.dispose();
+    this.canvas.style.touchAction = 'none'; // dispose() handed the shared canvas back to touch scrolling
     this.scene.remove(h.helper, h.anchor);
     h.label.remove();
     this.targets.delete(key);
@@ -463,7 +513,8 @@ export class SceneView extends EventTarget {
     const q = this.tmpQ.identity(), v = this.tmpV, a = this.tmpA || (this.tmpA = [0, 0, 0]), b = this.tmpB || (this.tmpB = [0, 0, 0]);
     for (const h of this.targets.values()) {
       const t = h.anchor.position;
-      solids.add(t, q, TARGET_RADIUS, TARGET_RADIUS, TARGET_RADIUS, 0, TARGET_COLOR.r, TARGET_COLOR.g, TARGET_COLOR.b, 0.95);
+      const tc = this.locked ? LOCKED_COLOR : TARGET_COLOR;
+      solids.add(t, q, TARGET_RADIUS, TARGET_RADIUS, TARGET_RADIUS, 0, tc.r, tc.g, tc.b, 0.95);
       if (!h.hasCurrent) continue;
       const c = h.current;
       const r = 0.6 * TARGET_RADIUS;
@@ -489,8 +540,15 @@ export class SceneView extends EventTarget {
     this.gizmosEnabled = on;
     this.invalidate();
     for (const h of this.targets.values()) {
-      h.gizmo.enabled = on;
-      h.helper.visible = on;
+      h.gizmo.enabled = on && !this.locked;
+      h.helper.visible = on && !this.locked;
+      const text = this.locked ? `${h.key} — locked (e-stop)` : h.key;
+      if (h.label.textContent !== text) {
+        h.label.textContent = text;
+        h.label.classList.toggle('locked', this.locked);
+        h.labelW = 0; // measured again at the next render
+        h.labelX = NaN;
+      }
     }
   }
 
@@ -602,8 +660,8 @@ export class SceneView extends EventTarget {
     this.tooltip.style.left = `${mx + 14}px`;
     this.tooltip.style.top = `${my + 10}px`;
     const band = sp.d <= mp.d_s ? 'inside d_s' : sp.d < mp.d_i ? 'within d_i — constraint acts' : 'beyond d_i — inactive';
-    this.tooltip.innerHTML = `<b>${escapeHtml(mp.name)}</b><br>d = ${(sp.d * 100).toFixed(1)} cm <span class="dim">(${band})</span><br>` +
-      `<span class="dim">d_s ${(mp.d_s * 100).toFixed(1)} cm · d_i ${(mp.d_i * 100).toFixed(1)} cm · ε ${mp.epsilon}</span>` +
+    this.tooltip.innerHTML = `<b>${escapeHtml(pairLabel(mp, this.lastState?.objects))}</b><br>d = ${cm(sp.d)} <span class="dim">(${band})</span><br>` +
+      `<span class="dim">d_s ${cm(mp.d_s)} · d_i ${cm(mp.d_i)} · ε ${mp.epsilon} m/s</span>` +
       (sp.active ? '<br><span class="warn">constraint active in the solution</span>' : '');
     this.dispatchEvent(new CustomEvent('hoverpair', { detail: i }));
   }
@@ -623,20 +681,92 @@ export class SceneView extends EventTarget {
     this.addTargets();
     if (this.witness) this.witness.material.uniforms.pointSize.value = 5 * this.pixelRatio;
     this.renderer.render(this.scene, this.camera);
-    // Target names next to their handles (DOM labels, moved with a transform). The view's size
-    // is the one resize() saw (reading clientWidth here could force a layout every frame), and a
-    // label is only restyled when it moved (else the page's style and layers are redone per frame).
+    this.placeLabels();
+  }
+
+  /** Target names next to their handles and (option) the nearest pairs' distances at their lines:
+   *  DOM labels moved with a transform, kept inside the view, off its toolbar and legend, and
+   *  apart from each other (a label that would overlap moves down, or up, or is hidden). The view's
+   *  size is the one resize() saw (reading clientWidth here could force a layout every frame), and
+   *  a label is only restyled when it moved (else the page's style and layers are redone per frame). */
+  placeLabels() {
     const w = this.width, hgt = this.height;
+    const placed = this.placed;
+    placed.length = 0;
+    for (const c of this.chrome || []) placed.push(c);
+    const obstacles = placed.length;
     for (const h of this.targets.values()) {
       const v = h.anchor.getWorldPosition(this.tmpV).project(this.camera);
       const show = this.gizmosEnabled !== false && v.z < 1;
-      if (h.label.hidden === show) h.label.hidden = !show;
-      if (!show) continue;
-      const x = Math.round(((v.x + 1) / 2 * w + 12) * 10) / 10, y = Math.round(((1 - v.y) / 2 * hgt - 26) * 10) / 10;
+      if (!show) { if (!h.label.hidden) h.label.hidden = true; continue; }
+      if (h.label.hidden) h.label.hidden = false;
+      if (!h.labelW) { h.labelW = h.label.offsetWidth; h.labelH = h.label.offsetHeight; }
+      const y = this.fitLabel(placed, obstacles, (v.x + 1) / 2 * w + 12, (1 - v.y) / 2 * hgt - 26, h.labelW, h.labelH, w, hgt);
+      if (y === null) { h.label.hidden = true; continue; }
+      const x = this.fitX;
       if (x === h.labelX && y === h.labelY) continue;
       h.labelX = x; h.labelY = y;
       h.label.style.transform = `translate(${x}px, ${y}px)`;
     }
+    const attr = this.pairLines ? this.pairLines.geometry.attributes : null;
+    for (let j = 0; j < this.distLabels.length; j++) {
+      const L = this.distLabels[j], slot = this.nearest[j];
+      let show = this.showDistances && attr && slot >= 0 && slot < this.pairCount;
+      let sx = 0, sy = 0;
+      if (show) {
+        const a = attr.position.array, o = slot * 6;
+        const v = this.tmpV.set((a[o] + a[o + 3]) / 2, (a[o + 1] + a[o + 4]) / 2, (a[o + 2] + a[o + 5]) / 2).project(this.camera);
+        show = v.z < 1;
+        sx = (v.x + 1) / 2 * w + 6; sy = (1 - v.y) / 2 * hgt - 8;
+      }
+      if (show) {
+        const text = cm(this.nearestD[j]);
+        if (text !== L.text) {
+          L.text = text;
+          L.el.textContent = text;
+          const c = attr.color.array, k = slot * 8;
+          L.el.style.borderLeftColor = `rgb(${(c[k] * 255) | 0},${(c[k + 1] * 255) | 0},${(c[k + 2] * 255) | 0})`;
+        }
+        if (L.el.hidden) { L.el.hidden = false; L.w = 0; }
+        if (!L.w) { L.w = Math.max(L.el.offsetWidth, 60); L.h = L.el.offsetHeight; }
+        const y = this.fitLabel(placed, obstacles, sx, sy, L.w, L.h, w, hgt);
+        show = y !== null;
+        if (show && (this.fitX !== L.x || y !== L.y)) {
+          L.x = this.fitX; L.y = y;
+          L.el.style.transform = `translate(${L.x}px, ${y}px)`;
+        }
+      }
+      if (!show && !L.el.hidden) L.el.hidden = true;
+    }
+  }
+
+  /** A place for a w×h label wanted at (x, y): inside the view and clear of every rectangle in
+   *  placed; returns its y (its x in this.fitX) and adds it to placed, or null when none is free. */
+  fitLabel(placed, obstacles, x, y, w, h, W, H) {
+    x = Math.round(Math.min(Math.max(x, 2), W - w - 2));
+    y = Math.round(Math.min(Math.max(y, 2), H - h - 2));
+    let best = null;
+    for (const dir of [1, -1]) {
+      let yy = y;
+      for (let tries = 0; tries < 12 && yy >= 2 && yy + h <= H - 2; tries++) {
+        let hit = null;
+        for (let i = 0; i < placed.length && !hit; i++) {
+          const p = placed[i];
+          if (x < p.x + p.w + LABEL_GAP && x + w + LABEL_GAP > p.x && yy < p.y + p.h + LABEL_GAP && yy + h + LABEL_GAP > p.y) hit = p;
+        }
+        if (!hit) { best = yy; break; }
+        yy = dir > 0 ? Math.ceil(hit.y + hit.h + LABEL_GAP) : Math.floor(hit.y - h - LABEL_GAP);
+      }
+      if (best !== null) break;
+    }
+    if (best === null) return null;
+    this.fitX = x;
+    const r = placed.length - obstacles < this.labelPool?.length ? this.labelPool[placed.length - obstacles] : null;
+    const rect = r || {};
+    if (!r) (this.labelPool || (this.labelPool = [])).push(rect);
+    rect.x = x; rect.y = best; rect.w = w; rect.h = h;
+    placed.push(rect);
+    return best;
   }
 
   /** Renders a frame and reads it back (same task, so no preserveDrawingBuffer needed): the number

@@ -14,6 +14,8 @@ export class SensorsPanel {
     this.ctx = this.canvas.getContext('2d');
     this.skeletonAt = 0;
     this.imageAt = 0;
+    this.cameraAt = 0; // the last image of the scenario's cameras (camera_view.js) drawn
+    this.cameraWasLive = false;
     this.decoding = false;
     this.drawEmpty();
     setInterval(() => this.checkStale(), 500);
@@ -89,8 +91,19 @@ export class SensorsPanel {
     }
   }
 
+  /** camera_view.js drew an image of a scenario camera (GET /api/cameras/<name>/image). */
+  cameraImage() {
+    this.cameraAt = performance.now();
+    this.cameraWasLive = true;
+    this.summary();
+  }
+
   checkStale() {
     const now = performance.now();
+    if (this.cameraAt && now - this.cameraAt > 3 * STALE_AFTER * 1000) { // posted images come sporadically
+      this.cameraAt = 0;
+      this.summary();
+    }
     if (this.skeletonAt && now - this.skeletonAt > STALE_AFTER * 1000) {
       this.skeletonAt = 0;
       const el = document.getElementById('skeleton-status');
@@ -112,7 +125,8 @@ export class SensorsPanel {
   summary() {
     const parts = [];
     if (this.skeletonAt) parts.push('skeleton');
-    if (this.imageAt) parts.push('camera');
-    document.getElementById('sensor-summary').textContent = parts.length ? parts.join(' + ') + ' live' : 'no stream';
+    if (this.imageAt || this.cameraAt) parts.push('camera');
+    document.getElementById('sensor-summary').textContent = parts.length ? parts.join(' + ') + ' live'
+      : this.cameraWasLive ? 'camera: no new image' : 'no stream';
   }
 }

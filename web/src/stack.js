@@ -3,6 +3,7 @@
 // commands (push_task, insert_task, pop_task, move_task, remove_task, update_task).
 
 import { escapeHtml } from './scene.js';
+import { cm, errorUnit, pairLabel } from './names.js';
 
 const INEQUALITY = new Set(['joint_limits', 'collision']);
 
@@ -36,8 +37,8 @@ export class StackPanel {
         html.push(`<div class="task" data-task="${n}" data-level="${k}">` +
           `<div class="tname" title="${what}">${n}<small>${what}</small></div>` +
           `<div class="tools">` +
-          `<label title="gain (update_task)">K<input type="number" step="any" min="0" data-param="gain" value="${num(t.gain)}" ${t.gain === undefined ? 'disabled' : ''}></label>` +
-          `<label title="damping (update_task)">λ<input type="number" step="any" min="0" data-param="damping" value="${num(t.damping)}" ${t.damping === undefined ? 'disabled' : ''}></label>` +
+          `<label title="K: gain in 1/s, how fast the task closes its error (update_task)">K<input type="number" step="any" min="0" data-param="gain" value="${num(t.gain)}" ${t.gain === undefined ? 'disabled' : ''}></label>` +
+          `<label title="λ: damping, no unit: regularises the level near singularities (update_task)">λ<input type="number" step="any" min="0" data-param="damping" value="${num(t.damping)}" ${t.damping === undefined ? 'disabled' : ''}></label>` +
           `<button class="btn" data-act="up" title="Move to a level of its own above">↑</button>` +
           `<button class="btn" data-act="down" title="Move to a level of its own below">↓</button>` +
           `<button class="btn" data-act="share" title="Join the level above (same priority)" ${k === 0 ? 'disabled' : ''}>⇡</button>` +
@@ -54,6 +55,7 @@ export class StackPanel {
         err: el.querySelector('.err'), bar: el.querySelector('.bar i'), active: el.querySelector('.active-list'),
         type: stack[+el.dataset.level].find((t) => t.name === el.dataset.task)?.type,
       });
+      this.rows.get(el.dataset.task).unit = errorUnit(this.rows.get(el.dataset.task).type);
     }
     for (const el of this.root.querySelectorAll('.level')) {
       this.levelHeads.push({ rows: el.querySelector('.rows'), act: el.querySelector('.act') });
@@ -69,7 +71,7 @@ export class StackPanel {
     s.levels.forEach((lv, k) => {
       const h = this.levelHeads[k];
       if (!h) return;
-      h.rows.textContent = `${lv.rows} rows · residual ${fmtErr(lv.residual)}`;
+      h.rows.textContent = `${lv.rows} rows · residual ${fmtErr(lv.residual)} (m/s, rad/s)`;
       // "active" means inequality rows in the active set: only levels with inequality tasks have them.
       const ineq = this.stack[k]?.some((t) => INEQUALITY.has(t.type));
       h.act.textContent = ineq ? (lv.active ? `${lv.active} active` : 'none active') : '';
@@ -77,7 +79,7 @@ export class StackPanel {
       for (const t of lv.tasks) {
         const r = this.rows.get(t.name);
         if (!r) continue;
-        r.err.textContent = `error ${fmtErr(t.error)}`;
+        r.err.textContent = `${r.type === 'collision' ? 'd − d_s' : r.type === 'joint_limits' ? 'over limits' : 'error'} ${fmtErr(t.error)} ${r.unit}`.trim();
         const w = Math.max(0, Math.min(1, (Math.log10(Math.max(t.error, 1e-6)) + 4) / 4.5));
         // scaleX, not width: a width transition is a layout and paint of the panel in every
         // animation frame (most of the time, at 4 Hz updates); a transform is only composited.
@@ -88,10 +90,10 @@ export class StackPanel {
           for (const p of s.pairs || []) if (p.active) act.push(p);
           act.sort((a, b) => a.d - b.d);
           r.active.textContent = act.length
-            ? `active: ${act.slice(0, 4).map((p) => `${p.name} ${(p.d * 100).toFixed(1)} cm`).join(', ')}${act.length > 4 ? ` +${act.length - 4}` : ''}`
+            ? `active: ${act.slice(0, 4).map((p) => `${pairLabel(this.app.pairByIndex?.get(p.i), s.objects) || p.name} ${cm(p.d)}`).join(', ')}${act.length > 4 ? ` and ${act.length - 4} more pairs` : ''}`
             : '';
         } else if (r.type === 'joint_limits') {
-          r.active.textContent = lv.active ? `${lv.active} joint limit rows active` : '';
+          r.active.textContent = lv.active ? `${lv.active} joint-limit rows active` : '';
         }
       }
     });

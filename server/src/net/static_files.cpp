@@ -92,4 +92,26 @@ std::string_view mimeType(std::string_view path) {
   return "application/octet-stream";
 }
 
+std::vector<std::string> missingDashboardAssets(const std::string& root) {
+  static constexpr const char* kAssets[] = {
+      "index.html",
+      "src/main.js",
+      "node_modules/three/build/three.module.js",
+      "node_modules/three/examples/jsm/controls/OrbitControls.js",
+      "node_modules/three/examples/jsm/controls/TransformControls.js",
+  };
+  std::vector<std::string> missing;
+  std::error_code ec;
+  for (const char* a : kAssets)
+    if (!fs::is_regular_file(fs::path(root) / a, ec)) missing.emplace_back(a);
+  return missing;
+}
+
+std::string dashboardPrepareCommand(const std::string& root) {
+  std::error_code ec;
+  const fs::path script = fs::path(root) / "prepare.sh";
+  if (fs::is_regular_file(script, ec)) return "bash " + script.string();
+  return "cd " + root + " && npm ci";
+}
+
 }  // namespace capstack::server
