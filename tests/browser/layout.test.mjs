@@ -139,7 +139,23 @@ test('the layout holds at every window size: nothing overflows, plots fit, label
   const tStart = Date.now();
   await page.check('#opt-dist'); // distance labels on the nearest pairs: they must fit too
   await page.evaluate(() => { for (const d of document.querySelectorAll('.side > details')) d.open = true; });
-  // two targets at one place: their labels must not overlap either
+  // two targets at one place (set by a second client): their labels must not overlap either
+  await page.evaluate(() => new Promise((resolve, reject) => {
+    const ws = new WebSocket(`ws://${location.host}/ws`);
+    const p = [0.45, 0.0, 1.05];
+    const cmds = [{ type: 'take_operator' }, { type: 'set_targets', targets: { left_wrist: { position: p }, right_wrist: { position: p } } }, { type: 'release_operator' }];
+    let acks = 0;
+    ws.onopen = () => cmds.forEach((c, k) => ws.send(JSON.stringify({ id: k + 1, ...c })));
+    ws.onmessage = (e) => {
+      const m = JSON.parse(e.data);
+      if (m.type === 'error') reject(new Error(e.data));
+      if (m.type === 'ack' && ++acks === cmds.length) { ws.close(); resolve(); }
+    };
+  }));
+  await until(async () => {
+    const [a, b] = await Promise.all(['left_wrist', 'right_wrist'].map((k) => hook('targetPosition', k)));
+    return a && b && Math.hypot(a[0] - b[0], a[1] - b[1], a[2] - b[2]) < 1e-6;
+  }, 'both targets at one place');
   await page.click('#btn-operator');
   await until(() => page.evaluate(() => window.capstack.role() === 'operator'), 'the operator role');
   const all = [];
@@ -167,6 +183,8 @@ test('the layout holds at every window size: nothing overflows, plots fit, label
     if (problems.length) all.push(`${w}×${h}:\n  ${problems.join('\n  ')}`);
     const labels = await page.evaluate(() => document.querySelectorAll('.dist-label:not([hidden])').length);
     if (!labels) all.push(`${w}×${h}: no distance label shown`);
+    const view = await hook('canvasStats');
+    if (!(view.nonBg > 0.01 * view.total)) all.push(`${w}×${h}: the 3-D view is blank (${JSON.stringify(view)})`);
     log(`size done ${Date.now() - tr} ms`);
   }
   const te = Date.now();

@@ -679,7 +679,7 @@ export class SceneView extends EventTarget {
     this.needsRender = false;
     this.renders++;
     this.addTargets();
-    if (this.witness) this.witness.material.uniforms.pointSize.value = 5 * this.pixelRatio;
+    if (this.witness) this.witness.material.uniforms.pointSize.value = 6 * this.pixelRatio;
     this.renderer.render(this.scene, this.camera);
     this.placeLabels();
   }

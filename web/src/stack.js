@@ -89,9 +89,11 @@ export class StackPanel {
           const act = [];
           for (const p of s.pairs || []) if (p.active) act.push(p);
           act.sort((a, b) => a.d - b.d);
-          r.active.textContent = act.length
+          const text = act.length
             ? `active: ${act.slice(0, 4).map((p) => `${pairLabel(this.app.pairByIndex?.get(p.i), s.objects) || p.name} ${cm(p.d)}`).join(', ')}${act.length > 4 ? ` and ${act.length - 4} more pairs` : ''}`
             : '';
+          r.active.textContent = text;
+          r.active.title = text; // the line is one row high (the panels below do not jump): all of it here
         } else if (r.type === 'joint_limits') {
           r.active.textContent = lv.active ? `${lv.active} joint-limit rows active` : '';
         }
