@@ -746,7 +746,7 @@ export class SceneView extends EventTarget {
     x = Math.round(Math.min(Math.max(x, 2), W - w - 2));
     y = Math.round(Math.min(Math.max(y, 2), H - h - 2));
     let best = null;
-    for (const dir of [1, -1]) {
+    for (let dir = 1; dir >= -1; dir -= 2) {
       let yy = y;
       for (let tries = 0; tries < 12 && yy >= 2 && yy + h <= H - 2; tries++) {
         let hit = null;
