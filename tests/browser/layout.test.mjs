@@ -190,6 +190,15 @@ test('the layout holds at every window size: nothing overflows, plots fit, label
   const te = Date.now();
   await page.setViewportSize({ width: 1280, height: 720 }); // for the tests that follow
   log(`end resize ${Date.now() - te} ms`);
+  // The two targets at one place: one gizmo shows (not two stacked); a click on the other's
+  // label shows that one's instead.
+  const gizmos = async () => [await hook('gizmoShown', 'left_wrist'), await hook('gizmoShown', 'right_wrist')];
+  const g0 = await until(async () => { const g = await gizmos(); return g[0] !== g[1] ? g : null; }, 'one gizmo for the stacked targets');
+  const [shownKey, otherKey] = g0[0] ? ['left_wrist', 'right_wrist'] : ['right_wrist', 'left_wrist'];
+  await page.locator('.target-label.stacked', { hasText: otherKey }).click();
+  await until(async () => { const g = await gizmos(); return g[otherKey === 'left_wrist' ? 0 : 1] && !g[shownKey === 'left_wrist' ? 0 : 1]; }, `the gizmo of ${otherKey} instead`);
+  if (otherKey !== 'left_wrist') await page.locator('.target-label.stacked', { hasText: 'left_wrist' }).click(); // the touch test drags it
+  await until(async () => (await gizmos())[0], 'the gizmo of left_wrist');
   assert.deepEqual(all, []);
   assert.deepEqual(consoleErrors, []);
 });

@@ -711,6 +711,8 @@ class App {
       /** The collision matrix's row and column labels as drawn (CSS px in the canvas). */
       matrixLabels: () => app.matrix.labelRects.map((r) => ({ ...r })),
       targetsLocked: () => app.view.locked,
+      /** Whether a target's gizmo shows and takes drags (not hidden, locked or stacked under another). */
+      gizmoShown: (key) => { const h = app.view.targets.get(key); return !!h && h.helper.visible && h.gizmo.enabled; },
       lastState: () => app.state && JSON.parse(JSON.stringify({ seq: app.state.seq, q: app.state.q, estop: app.state.estop, operator: app.state.operator,
         watchdog: app.state.watchdog, targets: app.state.targets, capsules: app.state.capsules, links: app.state.links,
         pairs: app.state.pairs, objects: app.state.objects })),

@@ -30,6 +30,7 @@ const TARGET_RADIUS = 0.018;
 const LOCKED_COLOR = lin(0x9aa3ad);
 const DISTANCE_LABELS = 3; // the nearest pairs labelled with their distance (option "distances")
 const LABEL_GAP = 2; // px between labels moved apart
+const STACKED_PX = 48; // targets closer than this on screen share one gizmo (the focused one's)
 // three's capsule and our unit capsule lie along y; capsule objects along their z
 const Y_TO_Z = new THREE.Quaternion().setFromAxisAngle(new THREE.Vector3(1, 0, 0), Math.PI / 2);
 
@@ -123,6 +124,8 @@ export class SceneView extends EventTarget {
       this.distLabels.push({ el, slot: -1, text: '', w: 0, h: 0, x: 0, y: 0, shown: false });
     }
     this.placed = []; // label rectangles of the current render (reused)
+    this.focusKey = null; // the target whose gizmo shows where targets stack (its label was clicked)
+    this.shownGizmos = []; // (reused) handles whose gizmo shows, for the stacking check
 
     this.tooltip = document.createElement('div');
     this.tooltip.className = 'tooltip';
@@ -433,8 +436,11 @@ export class SceneView extends EventTarget {
     const label = document.createElement('div');
     label.className = 'target-label';
     label.textContent = key;
+    // Where targets stack, only one gizmo shows: clicking (tapping) another's label picks it.
+    label.addEventListener('click', () => { this.focusKey = key; this.invalidate(); });
     this.container.appendChild(label);
-    h = { key, task, point, kind, anchor, current: [0, 0, 0], hasCurrent: false, gizmo, helper, label, dragging: false, releasedAt: 0, enabled: true, labelX: NaN, labelY: NaN };
+    h = { key, task, point, kind, anchor, current: [0, 0, 0], hasCurrent: false, gizmo, helper, label, dragging: false, releasedAt: 0, enabled: true, labelX: NaN, labelY: NaN,
+      sx: 0, sy: 0, onScreen: false, stacked: false };
     gizmo.addEventListener('dragging-changed', (e) => {
       h.dragging = e.value;
       this.orbit.enabled = !e.value;
@@ -540,8 +546,8 @@ export class SceneView extends EventTarget {
     this.gizmosEnabled = on;
     this.invalidate();
     for (const h of this.targets.values()) {
-      h.gizmo.enabled = on && !this.locked;
-      h.helper.visible = on && !this.locked;
+      h.gizmo.enabled = on && !this.locked && !h.stacked;
+      h.helper.visible = on && !this.locked && !h.stacked;
       const text = this.locked ? `${h.key} — locked (e-stop)` : h.key;
       if (h.label.textContent !== text) {
         h.label.textContent = text;
@@ -701,13 +707,15 @@ export class SceneView extends EventTarget {
       if (!show) { if (!h.label.hidden) h.label.hidden = true; continue; }
       if (h.label.hidden) h.label.hidden = false;
       if (!h.labelW) { h.labelW = h.label.offsetWidth; h.labelH = h.label.offsetHeight; }
-      const y = this.fitLabel(placed, obstacles, (v.x + 1) / 2 * w + 12, (1 - v.y) / 2 * hgt - 26, h.labelW, h.labelH, w, hgt);
+      h.sx = (v.x + 1) / 2 * w; h.sy = (1 - v.y) / 2 * hgt;
+      const y = this.fitLabel(placed, obstacles, h.sx + 12, h.sy - 26, h.labelW, h.labelH, w, hgt);
       if (y === null) { h.label.hidden = true; continue; }
       const x = this.fitX;
       if (x === h.labelX && y === h.labelY) continue;
       h.labelX = x; h.labelY = y;
       h.label.style.transform = `translate(${x}px, ${y}px)`;
     }
+    if (this.targets.size > 1 && !this.activeDrag) this.updateStacking();
     const attr = this.pairLines ? this.pairLines.geometry.attributes : null;
     for (let j = 0; j < this.distLabels.length; j++) {
       const L = this.distLabels[j], slot = this.nearest[j];
@@ -738,6 +746,32 @@ export class SceneView extends EventTarget {
       }
       if (!show && !L.el.hidden) L.el.hidden = true;
     }
+  }
+
+  /** Targets at (nearly) one place on screen would stack their gizmos, and a drag would pick one
+   *  by chance: there only the focused target's gizmo shows (else the first one's); the others'
+   *  labels say so and a click on one makes it the focused target. */
+  updateStacking() {
+    const shown = this.shownGizmos;
+    shown.length = 0;
+    const focus = this.focusKey != null ? this.targets.get(this.focusKey) : null;
+    let changed = false;
+    for (let pass = 0; pass < 2; pass++) {
+      for (const h of this.targets.values()) {
+        if ((pass === 0) !== (h === focus)) continue;
+        let stacked = false;
+        for (let i = 0; i < shown.length && !stacked; i++) stacked = Math.hypot(shown[i].sx - h.sx, shown[i].sy - h.sy) < STACKED_PX;
+        if (!stacked) shown.push(h);
+        if (stacked !== h.stacked) {
+          h.stacked = stacked;
+          h.label.classList.toggle('stacked', stacked);
+          h.labelW = 0; // its border changed: measured again
+          h.label.title = stacked ? 'Another target is at the same place: click to show this one\u2019s gizmo' : '';
+          changed = true;
+        }
+      }
+    }
+    if (changed) this.setGizmoEnabled(this.gizmosEnabled ?? true);
   }
 
   /** A place for a w×h label wanted at (x, y): inside the view and clear of every rectangle in
