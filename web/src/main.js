@@ -108,6 +108,7 @@ class App {
       if (tool) sel.value = tool.name;
     }
     this.pairByIndex = new Map(m.pairs.map((p) => [p.index, p]));
+    this.taskUnits = new Map(m.stack.flat().map((t) => [t.name, errorUnit(t.type) ? ` ${errorUnit(t.type)}` : '']));
     // Forget the plotted series of tasks that left the stack.
     const tasks = new Set(m.stack.flat().map((t) => t.name));
     for (const name of [...this.plots.err.series.keys()]) if (!tasks.has(name)) this.plots.err.remove(name);
@@ -190,7 +191,7 @@ class App {
     for (const lv of s.levels || []) {
       for (const task of lv.tasks) {
         if (task.error > 0 || this.plots.err.series.has(task.name)) {
-          this.plots.err.push(task.name, SERIES[(j + 4) % SERIES.length], t, task.error, task.name, ` ${this.taskUnit(task.name)}`);
+          this.plots.err.push(task.name, SERIES[(j + 4) % SERIES.length], t, task.error, task.name, this.taskUnit(task.name));
         }
         j++;
       }
@@ -251,7 +252,7 @@ class App {
     li.className = `watchdog${lapsed ? ' warn' : ''}`;
     li.dataset.holds = String(n);
     if (ev.time !== undefined) li.title = `controller time ${ev.time.toFixed(2)} s`;
-    li.innerHTML = `<span class="t">${clock()}</span>watchdog: robot held ${n}× (${escapeHtml(why)}) — ` +
+    li.innerHTML = `<span class="t">${clock()}</span>watchdog: ` + (n ? `robot held ${n}× (${escapeHtml(why)}) — ` : '') +
       (lapsed ? 'holding now' : 'following the targets again');
     this.renderStatus();
   }
@@ -572,9 +573,9 @@ class App {
       : 'd not computed: culled (the bounding spheres are far apart)';
   }
 
+  /** The unit of a task's error, with a leading space (' m', ' rad'; '' when it has none). */
   taskUnit(name) {
-    for (const lv of this.model?.stack || []) for (const t of lv) if (t.name === name) return errorUnit(t.type);
-    return '';
+    return this.taskUnits?.get(name) ?? '';
   }
 
   /** One reading of the connection, the role, the lease and the robot: the top bar, the role
@@ -686,7 +687,7 @@ class App {
     parts.push(`${s.pairs.length} of ${s.pairs.length + s.culled} pairs evaluated (the others culled: bounding spheres far apart); ` +
       (active.length ? `<span class="warn">${active.length} collision constraint${active.length > 1 ? 's' : ''} active</span>` : 'no collision constraint active') +
       (closest ? ` — closest <b>${escapeHtml(cp ? pairLabel(cp, s.objects) : closest.name)}</b> at ${cm(closest.d)}` : '') + '.');
-    if (worst) parts.push(`Largest task error: <b>${escapeHtml(worst.name)}</b> ${fmtErr(worst.error)} ${this.taskUnit(worst.name)}.`);
+    if (worst) parts.push(`Largest task error: <b>${escapeHtml(worst.name)}</b> ${fmtErr(worst.error)}${this.taskUnit(worst.name)}.`);
     return parts.join('<br>');
   }
 
