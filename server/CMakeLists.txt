@@ -19,6 +19,7 @@ add_executable(capstack-server
   src/net/http_session.cpp
   src/net/websocket_session.cpp
   src/net/static_files.cpp
+  src/net/tls.cpp
   src/foxglove/channels.cpp
   src/foxglove/client_publish.cpp
   src/foxglove/encoder.cpp
@@ -30,7 +31,9 @@ add_executable(capstack-server
 # suppression does not reach; our own code keeps the warning through the other TUs.
 set_source_files_properties(src/main.cpp src/net/hub.cpp src/net/listener.cpp src/net/http_session.cpp
   src/net/websocket_session.cpp src/foxglove/session.cpp bench/server_bench.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)
-target_link_libraries(capstack-server PRIVATE capstack_server_protocol capstack_core capstack_perception capstack_warnings Boost::headers Threads::Threads)
+find_package(OpenSSL REQUIRED)  # HTTPS/WSS (Debian's libssl-dev)
+target_link_libraries(capstack-server PRIVATE capstack_server_protocol capstack_core capstack_perception capstack_warnings Boost::headers
+  OpenSSL::SSL OpenSSL::Crypto Threads::Threads)
 target_compile_definitions(capstack-server PRIVATE CAPSTACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}" BOOST_BEAST_USE_STD_STRING_VIEW)
 
 if(CAPSTACK_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/server_bench.cpp)

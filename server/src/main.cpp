@@ -5,6 +5,7 @@
 #include "net/hub.hpp"
 #include "net/listener.hpp"
 #include "net/static_files.hpp"
+#include "net/tls.hpp"
 #include "perception/camera_capture.hpp"
 #include "perception/marker_worker.hpp"
 
@@ -81,6 +82,20 @@ int main(int argc, char** argv) {
       CPU_ZERO(&mine);
       options.io_threads = sched_getaffinity(0, sizeof mine, &mine) == 0 ? std::clamp(CPU_COUNT(&mine), 1, 4) : 2;
     }
+    // TLS first: a bad certificate is a startup error before anything runs.
+    std::shared_ptr<net::ssl::context> tls;
+    std::string tls_cert = options.tls_cert;
+    if (options.tls_self_signed) {
+      const auto made = ensureSelfSignedCertificate(options.state_dir.empty() ? defaultStateDir() : options.state_dir,
+                                                    [&] { auto h = lanAddresses(); h.push_back(options.bind); return h; }());
+      std::printf("  TLS: %s self-signed certificate %s\n", made.created ? "created a" : "reusing the", made.cert_file.c_str());
+      tls = makeTlsContext(made.cert_file, made.key_file);
+      tls_cert = made.cert_file;
+    } else if (!options.tls_cert.empty()) {
+      tls = makeTlsContext(options.tls_cert, options.tls_key);
+      std::printf("  TLS: certificate %s\n", options.tls_cert.c_str());
+    }
+    if (tls) std::printf("  TLS certificate SHA-256 fingerprint: %s\n", certificateFingerprint(tls_cert).c_str());
     const scenario::Scenario scenario = scenario::loadScenario(options.scenario);
     auto controller = scenario::buildController(scenario);
     const auto& cm = controller->collisions();
@@ -153,7 +168,7 @@ int main(int argc, char** argv) {
       ~PublisherGuard() { hub.stopPublisher(); }
     } publisher_guard{hub};
     const auto address = net::ip::make_address(options.bind);
-    auto listener = std::make_shared<Listener>(ioc, net::ip::tcp::endpoint(address, options.port), hub);
+    auto listener = std::make_shared<Listener>(ioc, net::ip::tcp::endpoint(address, options.port), hub, tls);
     const auto endpoint = listener->endpoint();
 
     loop.start();
@@ -170,8 +185,11 @@ int main(int argc, char** argv) {
                    list.c_str(), dashboardPrepareCommand(options.web_root).c_str());
     }
     const std::string host = endpoint.address().is_v6() ? "[" + endpoint.address().to_string() + "]" : endpoint.address().to_string();
-    std::printf("capstack-server: listening on http://%s:%u/ (WebSocket ws://%s:%u/ws)\n", host.c_str(), endpoint.port(),
-                host.c_str(), endpoint.port());
+    const char* scheme = tls ? "https" : "http";
+    std::printf("capstack-server: listening on %s://%s:%u/ (WebSocket %s://%s:%u/ws)\n", scheme, host.c_str(), endpoint.port(),
+                tls ? "wss" : "ws", host.c_str(), endpoint.port());
+    if (tls && endpoint.address().is_unspecified())
+      for (const auto& a : lanAddresses()) std::printf("  open https://%s:%u/ on the LAN (a headset: docs/xr.md)\n", a.c_str(), endpoint.port());
 
     // Shutdown: close every WebSocket with a close frame, then stop once they are gone (or after
     // a grace period for clients that do not answer).

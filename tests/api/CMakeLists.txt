@@ -34,3 +34,5 @@ capstack_api_tests(SCRIPT test_skeleton.py PREFIX Skeleton TIMEOUT 240 GROUPS Fo
 # the streamed frames; Geometry is the no-server self-check of that code.
 capstack_api_tests(SCRIPT test_motion_quality.py PREFIX Motion TIMEOUT 240
   GROUPS Geometry TorsoHold BoxDrive BoxNormalDrive SphereDrive CapsuleDrive)
+# HTTPS/WSS with a self-signed and with given certificates (docs/server.md, "HTTPS").
+capstack_api_tests(SCRIPT test_tls.py PREFIX Tls TIMEOUT 120 GROUPS SelfSigned Files)

@@ -100,11 +100,20 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
     o.max_image_bytes = static_cast<std::size_t>(v);
   } else if (key == "camera") o.camera_source = value;
   else if (key == "camera-name") o.camera_name = value;
+  else if (key == "tls-cert" || key == "tls-key" || key == "state-dir") {
+    if (value.empty()) throw std::invalid_argument(what + ": expected a path");
+    (key == "tls-cert" ? o.tls_cert : key == "tls-key" ? o.tls_key : o.state_dir) = value;
+  } else if (key == "tls-self-signed") {
+    if (value == "true" || value == "1") o.tls_self_signed = true;
+    else if (value == "false" || value == "0") o.tls_self_signed = false;
+    else throw std::invalid_argument(what + ": true or false (or the flag alone)");
+  }
   else throw std::invalid_argument("unknown option --" + key + " (see --help)");
 }
 
 std::string scalarText(const std::string& key, const json& v) {
   if (v.is_string()) return v.get<std::string>();
+  if (v.is_boolean()) return v.get<bool>() ? "true" : "false";
   if (v.is_number()) return v.dump();
   throw std::invalid_argument("config key '" + key + "': expected a string or a number");
 }
@@ -127,7 +136,7 @@ void loadConfig(ServerOptions& o, const std::string& path) {
     if (key == "allow-origins" || key == "allow-origin") {
       if (!v.is_array()) throw std::invalid_argument("config key '" + k + "': expected an array of strings");
       for (const auto& item : v) set(o, "allow-origin", scalarText(k, item));
-    } else if (key == "scenario" || key == "web-root") {
+    } else if (key == "scenario" || key == "web-root" || key == "tls-cert" || key == "tls-key" || key == "state-dir") {
       // Relative paths in the config file are relative to the file.
       fs::path p = scalarText(k, v);
       set(o, key, (p.is_relative() ? base / p : p).string());
@@ -147,6 +156,7 @@ std::string usage(const char* argv0) {
          "       [--spin-us N] [--slice-us N] [--realtime-priority P] [--control-cpu auto|none|N]\n"
          "       [--publisher-cpu control|others] [--record FILE]\n"
          "       [--max-image-bytes N] [--camera DEVICE|FILE] [--camera-name NAME]\n"
+         "       [--tls-cert FILE --tls-key FILE | --tls-self-signed [--state-dir DIR]]\n"
          "Flags also accept --flag=value. See docs/server.md.\n";
 }
 
@@ -166,6 +176,8 @@ ServerOptions parseOptions(int argc, char** argv, bool& help) {
     if (const auto eq = arg.find('='); eq != std::string::npos) {
       value = arg.substr(eq + 1);
       arg = arg.substr(0, eq);
+    } else if (arg == "tls-self-signed") {
+      value = "true";  // the one flag without a value
     } else {
       if (i + 1 >= argc) throw std::invalid_argument("--" + arg + ": missing value");
       value = argv[++i];
@@ -190,6 +202,9 @@ ServerOptions parseOptions(int argc, char** argv, bool& help) {
   for (std::string* p : {&o.scenario, &o.web_root})
     if (fs::path(*p).is_relative() && !fs::exists(*p) && fs::exists(source / *p)) *p = (source / *p).string();
   if (o.stream_rate > o.rate) throw std::invalid_argument("--stream-rate must not exceed --rate");
+  if (o.tls_self_signed && (!o.tls_cert.empty() || !o.tls_key.empty()))
+    throw std::invalid_argument("--tls-self-signed: not together with --tls-cert/--tls-key");
+  if (o.tls_cert.empty() != o.tls_key.empty()) throw std::invalid_argument("--tls-cert and --tls-key: give both");
   return o;
 }
 

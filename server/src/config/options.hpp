@@ -35,6 +35,12 @@ struct ServerOptions {
   std::string camera_source;  // --camera: a V4L2 device (number or /dev/videoN) or a video file
   std::string camera_name;    // --camera-name: the scenario camera it is; default the first one
   std::string record;  // --record FILE: accepted input streams as a JSON-lines recording
+  // HTTPS/WSS (docs/server.md, "HTTPS"): a certificate and key (PEM), or a self-signed pair made
+  // once under <state_dir>/tls. Either way the port serves TLS only.
+  std::string tls_cert, tls_key;
+  bool tls_self_signed = false;
+  std::string state_dir;  // default: $XDG_STATE_HOME/capstack, else ~/.local/state/capstack
+  bool tls() const { return tls_self_signed || !tls_cert.empty(); }
 };
 
 // Throws std::invalid_argument with a message naming the flag or config key. Sets `help` for

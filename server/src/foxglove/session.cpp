@@ -69,8 +69,8 @@ std::optional<std::string> chooseSubprotocol(std::string_view offered) {
   return std::nullopt;
 }
 
-FoxgloveSession::FoxgloveSession(tcp::socket&& socket, server::Hub& hub, std::string subprotocol)
-    : ws_(std::move(socket)), hub_(hub), subprotocol_(std::move(subprotocol)) {
+FoxgloveSession::FoxgloveSession(server::ServerStream&& stream, server::Hub& hub, std::string subprotocol)
+    : ws_(std::move(stream)), hub_(hub), subprotocol_(std::move(subprotocol)) {
   tokens_ = 2.0 * hub_.options().max_commands_per_second;
   refilled_ = drops_reported_ = std::chrono::steady_clock::now();
 }

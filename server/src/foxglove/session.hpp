@@ -7,6 +7,7 @@
 
 #include "foxglove/channels.hpp"
 #include "net/hub.hpp"
+#include "net/server_stream.hpp"
 #include "net/session.hpp"
 
 #include <boost/asio/ip/tcp.hpp>
@@ -38,7 +39,7 @@ std::optional<std::string> chooseSubprotocol(std::string_view offered);
 
 class FoxgloveSession : public server::Session, public std::enable_shared_from_this<FoxgloveSession> {
  public:
-  FoxgloveSession(tcp::socket&& socket, server::Hub& hub, std::string subprotocol);
+  FoxgloveSession(server::ServerStream&& stream, server::Hub& hub, std::string subprotocol);
   ~FoxgloveSession() override;
 
   void run(http::request<http::string_body> request);
@@ -82,7 +83,7 @@ class FoxgloveSession : public server::Session, public std::enable_shared_from_t
   bool takeToken();
   void updateMask();
 
-  websocket::stream<beast::tcp_stream> ws_;
+  websocket::stream<server::ServerStream> ws_;
   server::Hub& hub_;
   std::string subprotocol_;
   beast::flat_buffer buffer_;

@@ -6,6 +6,8 @@
 #include "net/websocket_session.hpp"
 
 #include <boost/asio/dispatch.hpp>
+#include <boost/asio/write.hpp>
+#include <boost/beast/core/detect_ssl.hpp>
 #include <boost/beast/websocket.hpp>
 
 #include <algorithm>
@@ -54,9 +56,39 @@ std::string_view pathOf(std::string_view target) {
 
 }  // namespace
 
-HttpSession::HttpSession(tcp::socket&& socket, Hub& hub) : stream_(std::move(socket)), hub_(hub) {}
+HttpSession::HttpSession(ServerStream&& stream, Hub& hub) : stream_(std::move(stream)), hub_(hub) {}
 
-void HttpSession::run() { net::dispatch(stream_.get_executor(), beast::bind_front_handler(&HttpSession::doRead, shared_from_this())); }
+void HttpSession::run() {
+  if (!stream_.tls())
+    return net::dispatch(stream_.get_executor(), beast::bind_front_handler(&HttpSession::doRead, shared_from_this()));
+  beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(30));
+  beast::async_detect_ssl(stream_.next_layer(), buffer_, beast::bind_front_handler(&HttpSession::onDetect, shared_from_this()));
+}
+
+// A plain HTTP request on the TLS port gets a plain answer naming the https:// URL, then the
+// connection closes; anything else that is not TLS is just closed.
+void HttpSession::onDetect(beast::error_code ec, bool tls) {
+  if (ec) return;
+  if (tls) {
+    stream_.tlsStream().async_handshake(net::ssl::stream_base::server, buffer_.data(),
+                                        beast::bind_front_handler(&HttpSession::onHandshake, shared_from_this()));
+    return;
+  }
+  static constexpr std::string_view kRefusal =
+      "HTTP/1.1 400 Bad Request\r\nServer: capstack-server\r\nContent-Type: text/plain\r\nContent-Length: 58\r\n"
+      "Connection: close\r\n\r\nthis port serves HTTPS only: use https:// and wss:// URLs\n";
+  net::async_write(stream_.next_layer(), net::buffer(kRefusal.data(), kRefusal.size()),
+                   [self = shared_from_this()](beast::error_code, std::size_t) {
+                     beast::error_code ignored;
+                     self->stream_.next_layer().socket().shutdown(tcp::socket::shutdown_both, ignored);
+                   });
+}
+
+void HttpSession::onHandshake(beast::error_code ec, std::size_t used) {
+  if (ec) return;  // not TLS after all, an unknown CA to the client, or a timeout: the connection closes
+  buffer_.consume(used);
+  doRead();
+}
 
 void HttpSession::doRead() {
   parser_.emplace();
@@ -64,7 +96,7 @@ void HttpSession::doRead() {
   // and narrow it down in onHeader for everything that is not an image post.
   parser_->body_limit(std::max<std::uint64_t>(kBodyLimit, hub_.options().max_image_bytes));
   parser_->header_limit(16 * 1024);
-  stream_.expires_after(std::chrono::seconds(30));
+  beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(30));
   // The header first: a camera image post may have a larger body than other requests.
   http::async_read_header(stream_, buffer_, *parser_, beast::bind_front_handler(&HttpSession::onHeader, shared_from_this()));
 }
@@ -109,13 +141,13 @@ void HttpSession::onRead(beast::error_code ec, std::size_t /*bytes*/) {
       return send(textResponse(req, http::status::forbidden, "text/plain", "origin not allowed\n"));
     if (hub_.shuttingDown())
       return send(textResponse(req, http::status::service_unavailable, "text/plain", "shutting down\n"));
-    stream_.expires_never();
+    beast::get_lowest_layer(stream_).expires_never();
     // The subprotocol chooses the protocol: Foxglove's when offered, else the native one.
     if (auto subprotocol = foxglove::chooseSubprotocol(req[http::field::sec_websocket_protocol])) {
-      std::make_shared<foxglove::FoxgloveSession>(stream_.release_socket(), hub_, std::move(*subprotocol))->run(parser_->release());
+      std::make_shared<foxglove::FoxgloveSession>(std::move(stream_), hub_, std::move(*subprotocol))->run(parser_->release());
       return;
     }
-    std::make_shared<WebSocketSession>(stream_.release_socket(), hub_)->run(parser_->release());
+    std::make_shared<WebSocketSession>(std::move(stream_), hub_)->run(parser_->release());
     return;
   }
   handle(req);
@@ -264,8 +296,15 @@ void HttpSession::onWrite(bool close, beast::error_code ec, std::size_t /*bytes*
 }
 
 void HttpSession::doClose() {
+  if (stream_.tls()) {
+    stream_.tlsStream().async_shutdown([self = shared_from_this()](beast::error_code) {
+      beast::error_code ignored;
+      self->stream_.next_layer().socket().shutdown(tcp::socket::shutdown_both, ignored);
+    });
+    return;
+  }
   beast::error_code ec;
-  stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+  stream_.next_layer().socket().shutdown(tcp::socket::shutdown_send, ec);
 }
 
 }  // namespace capstack::server

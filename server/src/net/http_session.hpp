@@ -2,9 +2,11 @@
 // One HTTP connection: answers GET requests (dashboard files, /api/*, /healthz, /metrics) and
 // camera image posts (POST /api/cameras/<camera>/image), and hands a WebSocket upgrade on /ws,
 // after checking the Origin, to a FoxgloveSession when the client asks for a Foxglove
-// subprotocol, else to a (native) WebSocketSession.
+// subprotocol, else to a (native) WebSocketSession. On a TLS connection it first tells a TLS
+// client from a plain HTTP one (refused with a 400 naming the https:// URL) and does the handshake.
 
 #include "net/hub.hpp"
+#include "net/server_stream.hpp"
 
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
@@ -17,10 +19,12 @@ namespace capstack::server {
 
 class HttpSession : public std::enable_shared_from_this<HttpSession> {
  public:
-  HttpSession(boost::asio::ip::tcp::socket&& socket, Hub& hub);
+  HttpSession(ServerStream&& stream, Hub& hub);
   void run();
 
  private:
+  void onDetect(boost::beast::error_code ec, bool tls);
+  void onHandshake(boost::beast::error_code ec, std::size_t used);
   void doRead();
   void onHeader(boost::beast::error_code ec, std::size_t bytes);
   void onRead(boost::beast::error_code ec, std::size_t bytes);
@@ -33,7 +37,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   void handleCamera(boost::beast::http::request<boost::beast::http::string_body>& req, std::string_view path);
   bool originAllowed(const boost::beast::http::request<boost::beast::http::string_body>& req) const;
 
-  boost::beast::tcp_stream stream_;
+  ServerStream stream_;
   boost::beast::flat_buffer buffer_;
   Hub& hub_;
   std::optional<boost::beast::http::request_parser<boost::beast::http::string_body>> parser_;

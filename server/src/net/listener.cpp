@@ -11,8 +11,8 @@ namespace capstack::server {
 namespace net = boost::asio;
 using tcp = net::ip::tcp;
 
-Listener::Listener(net::io_context& ioc, const tcp::endpoint& endpoint, Hub& hub)
-    : ioc_(ioc), acceptor_(net::make_strand(ioc)), hub_(hub) {
+Listener::Listener(net::io_context& ioc, const tcp::endpoint& endpoint, Hub& hub, std::shared_ptr<net::ssl::context> tls)
+    : ioc_(ioc), acceptor_(net::make_strand(ioc)), hub_(hub), tls_(std::move(tls)) {
   acceptor_.open(endpoint.protocol());
   acceptor_.set_option(net::socket_base::reuse_address(true));
   acceptor_.bind(endpoint);
@@ -37,7 +37,8 @@ void Listener::onAccept(boost::system::error_code ec, tcp::socket socket) {
   if (!ec) {
     boost::system::error_code ignored;
     socket.set_option(tcp::no_delay(true), ignored);
-    std::make_shared<HttpSession>(std::move(socket), hub_)->run();
+    auto stream = tls_ ? ServerStream(std::move(socket), *tls_) : ServerStream(std::move(socket));
+    std::make_shared<HttpSession>(std::move(stream), hub_)->run();
   }
   doAccept();
 }

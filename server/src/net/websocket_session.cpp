@@ -17,7 +17,7 @@ namespace capstack::server {
 namespace net = boost::asio;
 using nlohmann::json;
 
-WebSocketSession::WebSocketSession(tcp::socket&& socket, Hub& hub) : ws_(std::move(socket)), hub_(hub) {
+WebSocketSession::WebSocketSession(ServerStream&& stream, Hub& hub) : ws_(std::move(stream)), hub_(hub) {
   tokens_ = 2.0 * hub_.options().max_commands_per_second;
   refilled_ = std::chrono::steady_clock::now();
 }

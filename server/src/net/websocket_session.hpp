@@ -4,6 +4,7 @@
 // lanes — a latest-value slot for state frames and a bounded queue for acks and events.
 
 #include "net/hub.hpp"
+#include "net/server_stream.hpp"
 #include "net/session.hpp"
 
 #include <boost/asio/ip/tcp.hpp>
@@ -28,7 +29,7 @@ using tcp = boost::asio::ip::tcp;
 // The native JSON protocol (docs/protocol.md).
 class WebSocketSession : public Session, public std::enable_shared_from_this<WebSocketSession> {
  public:
-  WebSocketSession(tcp::socket&& socket, Hub& hub);
+  WebSocketSession(ServerStream&& stream, Hub& hub);
   ~WebSocketSession() override;
 
   void run(http::request<http::string_body> request);
@@ -56,7 +57,7 @@ class WebSocketSession : public Session, public std::enable_shared_from_this<Web
   void startClose();
   bool takeToken();
 
-  websocket::stream<beast::tcp_stream> ws_;
+  websocket::stream<ServerStream> ws_;
   Hub& hub_;
   beast::flat_buffer buffer_;
   std::uint64_t id_ = 0;
