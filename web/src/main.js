@@ -12,6 +12,7 @@ import { PerfMeter } from './perf.js';
 import { CameraView } from './camera_view.js';
 import { SkeletonOverlay } from './skeleton_overlay.js';
 import { pairLabel, cm, errorUnit, clock } from './names.js';
+import { XrTeleop, xrOptions } from './xr.js';
 
 const $ = (id) => document.getElementById(id);
 const TELEOP_PERIOD = 40; // ms between set_targets while dragging (25 Hz)
@@ -51,6 +52,7 @@ class App {
     this.idleFrames = 0; // animation frames with nothing to render (since the last resolution check)
 
     this.view = new SceneView($('view'), viewOptions(new URLSearchParams(location.search)));
+    this.xr = new XrTeleop(this, xrOptions(new URLSearchParams(location.search)));
     this.stackPanel = new StackPanel($('stack'), this);
     this.matrix = new MatrixView($('matrix'));
     this.sensors = new SensorsPanel(this.view);
@@ -319,12 +321,30 @@ class App {
       if (final) this.finalSendPending = null;
       return;
     }
+    // In the headset the XR frame loop owns the lease: renewed only while a hand is engaged.
+    if (!this.xr.presenting) this.renewLease(now);
+  }
+
+  renewLease(now) {
     const leaseMs = (this.leaseTimeout || 0.2) * 1000;
     if (now - this.lastLeaseRenewal >= Math.min(50, leaseMs / 4) && this.inFlight < MAX_IN_FLIGHT) {
       this.lastLeaseRenewal = now;
       this.inFlight++;
       this.conn.send('heartbeat').catch(() => {}).finally(() => this.inFlight--);
     }
+  }
+
+  /** A target from the headset (web/src/xr.js); skipped while too many sends await their ack. */
+  sendXrTarget(task, spec, now) {
+    if (this.inFlight >= MAX_IN_FLIGHT) return;
+    this.lastTeleopSend = now;
+    this.lastLeaseRenewal = now;
+    this.inFlight++;
+    this.teleopSent++;
+    this.teleopTimes[this.teleopSent % this.teleopTimes.length] = now;
+    this.conn.send('set_targets', { targets: { [task]: spec } })
+      .catch((e) => { if (e.code !== 'disconnected') this.toast(`set_targets: ${e.message}`); })
+      .finally(() => this.inFlight--);
   }
 
   sendTarget(h, now, final) {
@@ -511,6 +531,7 @@ class App {
   frame(t) {
     requestAnimationFrame(this.frameCallback || (this.frameCallback = (tt) => this.frame(tt)));
     this.rafs++;
+    if (this.xr.presenting) return; // the immersive session's frame loop renders (web/src/xr.js)
     const t0 = performance.now();
     let applied = 0;
     if (this.stateDirty && this.model) {
@@ -747,6 +768,10 @@ class App {
       },
       /** RGB tint of capsule i (its instance colour). */
       capsuleColor: (i) => app.view.capsuleColor(i),
+      /** The headset session (web/src/xr.js): presenting, clutch state and last target per hand, haptic pulses. */
+      xr: () => app.xr.status(),
+      /** The haptic actuator of a hand's controller in the session (for a test's spy), or null. */
+      xrActuator: (side) => app.xr.hands[side]?.input?.gamepad?.hapticActuators?.[0] ?? null,
       /** Series and reference lines of the live plots. */
       plots: () => Object.fromEntries(Object.entries(app.plots).map(([k, p]) => [k, {
         series: [...p.series.values()].map((s) => ({ name: s.name, size: s.size, last: s.last })), refs: p.refs.map((r) => r.label) }])),

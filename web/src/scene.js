@@ -167,6 +167,7 @@ export class SceneView extends EventTarget {
   }
 
   resize() {
+    if (this.renderer.xr.isPresenting) return; // the headset sizes the buffers (web/src/xr.js)
     const w = Math.max(1, this.container.clientWidth), h = Math.max(1, this.container.clientHeight);
     this.width = w;
     this.height = h;

@@ -1,0 +1,254 @@
+// Browser test of the headset mode (web/src/xr.js) against the real server, in headless Chromium
+// with an emulated Meta Quest 3: Meta's WebXR emulation runtime (npm `iwer`, a devDependency of
+// web/) is injected into the page by this test only. Scripted controller and hand poses drive
+// the clutch; the server's state stream shows the targets and the robot.
+//   node --test tests/browser/xr.test.mjs
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import fs from 'node:fs';
+import path from 'node:path';
+import { startServer, launchBrowser, until, sleep, root, artifacts } from './server.mjs';
+
+const MOTION = 0.5; // ?xrMotion: target motion per controller motion
+const TASK = 'right_wrist';
+let server, browser, page;
+const errors = [];
+
+// The dashboard's mapping of reference-space motion (y up, −z forward) into the robot's world for
+// xrPlace=front: forward → −x, right → +y, up → +z.
+const toRobot = ([a, b, c]) => [c * MOTION, a * MOTION, b * MOTION];
+
+before(async () => {
+  fs.mkdirSync(artifacts, { recursive: true });
+  server = await startServer();
+  browser = await launchBrowser({ viewport: { width: 1200, height: 800 } });
+  await browser.context.addInitScript({ path: path.join(root, 'web/node_modules/iwer/build/iwer.min.js') });
+  await browser.context.addInitScript(() => {
+    const device = new window.IWER.XRDevice(window.IWER.metaQuest3);
+    device.installRuntime({ forceInstall: true }); // Chromium has a navigator.xr of its own (without a device)
+    window.xrDevice = device;
+    // iwer reports every controller pose as emulatedPosition (its spaces are "emulated"); a real
+    // headset's tracked controllers are not. The test sets the flag per controller: setTracked.
+    window.setTracked = (side, on) => {
+      const src = device.controllers[side].inputSource;
+      for (const space of [src.gripSpace, src.targetRaySpace]) if (space) space[window.IWER.P_SPACE].emulated = !on;
+    };
+    for (const side of ['left', 'right']) window.setTracked(side, true);
+  });
+  page = browser.context.pages()[0] || (await browser.context.newPage());
+  page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+  page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
+  await page.goto(`${server.url}?xrMotion=${MOTION}`, { waitUntil: 'load' });
+  await until(() => page.evaluate(() => window.capstack && window.capstack.ready()), 'the dashboard to be ready', 30000);
+});
+
+after(async () => {
+  if (browser) await browser.close();
+  if (server) assert.equal(await server.stop(), 0, 'server exits cleanly on SIGTERM');
+});
+
+const state = () => page.evaluate(() => window.capstack.lastState());
+const xr = () => page.evaluate(() => window.capstack.xr());
+const target = async () => (await state()).targets[TASK].position;
+const setController = (side, p, buttons = {}) => page.evaluate(({ side, p, buttons }) => {
+  const c = window.xrDevice.controllers[side];
+  c.position.set(p[0], p[1], p[2]);
+  for (const [id, v] of Object.entries(buttons)) c.updateButtonValue(id, v);
+}, { side, p, buttons });
+const near = (a, b, tol) => a.every((v, k) => Math.abs(v - b[k]) <= tol);
+const add = (a, b) => a.map((v, k) => v + b[k]);
+const sub = (a, b) => a.map((v, k) => v - b[k]);
+
+async function targetSettles(expected, what, tol = 0.001) {
+  let last;
+  await until(async () => near(last = await target(), expected, tol), `${what}: expected ${expected}, last ${last}`, 5000);
+  return last;
+}
+
+test('Enter VR: an immersive session renders the scene; the clutch drives the hand target and the robot follows', async () => {
+  await until(() => page.evaluate(() => !document.getElementById('btn-xr').hidden), 'the Enter VR button (immersive-vr offered)');
+  await page.click('#btn-operator');
+  await until(async () => (await state()).operator != null, 'the operator role');
+  await page.click('#btn-xr');
+  await until(async () => (await xr()).presenting, 'the immersive session');
+  assert.equal(await page.textContent('#btn-xr'), 'Exit VR');
+
+  // Grip closed at P0: the target does not move.
+  const t0 = await target();
+  const P0 = [0.25, 1.2, -0.4];
+  await setController('right', P0);
+  await sleep(100);
+  await setController('right', P0, { squeeze: 1 });
+  await until(async () => (await xr()).hands.right.engaged, 'the right clutch engaged');
+  await sleep(150);
+  assert.ok(near(await target(), t0, 0.001), 'engaging does not move the target');
+
+  // Controller motion → target motion × scale, in robot axes.
+  const D1 = [0.0, 0.05, -0.1];
+  await setController('right', add(P0, D1));
+  const t1 = await targetSettles(add(t0, toRobot(D1)), 'target after the first motion');
+  // The robot follows: the task's current point approaches the moved target.
+  await until(async () => {
+    const s = (await state()).targets[TASK];
+    return Math.hypot(...sub(s.current, s.position)) < 0.02;
+  }, 'the robot following the moved target', 8000);
+
+  // Release: the target holds while the controller moves on.
+  await setController('right', add(P0, D1), { squeeze: 0 });
+  await until(async () => !(await xr()).hands.right.engaged, 'the clutch released');
+  await setController('right', [0.6, 1.5, -0.1]);
+  await sleep(300);
+  assert.ok(near(await target(), t1, 0.001), 'the target holds after the release');
+
+  // Re-engage at another pose: no jump, then delta × scale again.
+  const P1 = [0.6, 1.5, -0.1];
+  await setController('right', P1, { squeeze: 1 });
+  await until(async () => (await xr()).hands.right.engaged, 'the clutch re-engaged');
+  await sleep(200);
+  assert.ok(near(await target(), t1, 0.001), 're-engaging at another pose does not jump');
+  const D2 = [-0.08, -0.04, 0.06];
+  await setController('right', add(P1, D2));
+  await targetSettles(add(t1, toRobot(D2)), 'target after the motion from the new pose');
+
+  // The headset's eye buffers as the emulated Quest 3 renders them (docs/xr.md).
+  // (iwer shows the session's canvas over the page: the largest canvas there.)
+  const clip = await page.evaluate(() => {
+    const r = [...document.querySelectorAll('canvas')].map((c) => c.getBoundingClientRect()).sort((a, b) => b.width * b.height - a.width * a.height)[0];
+    return { x: r.x, y: r.y, width: r.width, height: r.height };
+  });
+  await page.screenshot({ path: path.join(root, 'docs/images/xr-immersive.png'), clip });
+});
+
+test('tracking loss holds the target; pinch of a tracked hand is a clutch too', async () => {
+  // Tracking lost while the grip is held — the pose only estimated (emulatedPosition), then no
+  // controller at all — the clutch opens and the target holds although the controller moves.
+  const P = [0.3, 1.2, -0.4];
+  await setController('right', P, { squeeze: 1 });
+  await until(async () => (await xr()).hands.right.engaged, 'the clutch engaged');
+  await sleep(150);
+  const held = await target();
+  await page.evaluate(() => window.setTracked('right', false));
+  await until(async () => !(await xr()).hands.right.engaged, 'the clutch released on an emulated position');
+  await setController('right', add(P, [0.1, 0.1, 0.1]));
+  await sleep(300);
+  assert.ok(near(await target(), held, 0.001), 'the target holds while the position is emulated');
+  await page.evaluate(() => { window.setTracked('right', true); });
+  await until(async () => (await xr()).hands.right.engaged, 'tracked again with the grip held: engaged from here');
+  await sleep(200);
+  assert.ok(near(await target(), held, 0.001), 'regaining tracking does not jump');
+  await page.evaluate(() => { window.xrDevice.controllers.right.connected = false; });
+  await until(async () => !(await xr()).hands.right.engaged, 'the clutch released when the controller is gone');
+  await sleep(300);
+  assert.ok(near(await target(), held, 0.001), 'the target holds without a controller');
+  await page.evaluate(() => { window.xrDevice.controllers.right.updateButtonValue('squeeze', 0); window.xrDevice.controllers.right.connected = true; });
+
+  // Hands: the pinch engages; the wrist's motion moves the target by delta × scale.
+  await page.evaluate(() => { window.xrDevice.primaryInputMode = 'hand'; });
+  const H0 = [0.2, 1.3, -0.35];
+  await page.evaluate((p) => { const h = window.xrDevice.hands.right; h.position.set(p[0], p[1], p[2]); h.updatePinchValue(0); }, H0);
+  await sleep(150);
+  await page.evaluate(() => window.xrDevice.hands.right.updatePinchValue(1));
+  await until(async () => (await xr()).hands.right.engaged, 'the pinch engaged');
+  await sleep(200);
+  const h0 = await target();
+  assert.ok(near(h0, held, 0.001), 'a pinch does not move the target');
+  const D = [0.04, 0.06, -0.05];
+  await page.evaluate((p) => window.xrDevice.hands.right.position.set(p[0], p[1], p[2]), add(H0, D));
+  await targetSettles(add(h0, toRobot(D)), 'target after the wrist motion');
+  await page.evaluate(() => window.xrDevice.hands.right.updatePinchValue(0));
+  await until(async () => !(await xr()).hands.right.engaged, 'the pinch released');
+  await page.evaluate(() => { window.xrDevice.primaryInputMode = 'controller'; });
+});
+
+test('latency: controller pose change → state frame with the moved target', async () => {
+  const P = [0.3, 1.2, -0.4];
+  await setController('right', P, { squeeze: 1 });
+  await until(async () => (await xr()).hands.right.engaged, 'the clutch engaged');
+  await sleep(200);
+  const samples = await page.evaluate(async ({ P, n }) => {
+    const c = window.xrDevice.controllers.right, out = [];
+    const pos = () => window.capstack.lastState().targets.right_wrist.position;
+    for (let k = 1; k <= n; k++) {
+      const before = pos();
+      await new Promise((r) => setTimeout(r, 30 + Math.random() * 40)); // not in phase with the send period
+      const t0 = performance.now();
+      c.position.set(P[0], P[1] + 0.01 * (k % 2 ? 1 : 0), P[2]);
+      await new Promise((resolve) => {
+        const poll = () => {
+          const p = pos();
+          if (Math.abs(p[2] - before[2]) > 0.002) { out.push(performance.now() - t0); resolve(); } else setTimeout(poll, 1);
+        };
+        poll();
+      });
+    }
+    return out;
+  }, { P, n: 30 });
+  samples.sort((a, b) => a - b);
+  const median = samples[Math.floor(samples.length / 2)], p95 = samples[Math.floor(samples.length * 0.95)];
+  console.log(`XR latency, controller pose → state frame with the moved target: median ${median.toFixed(1)} ms, p95 ${p95.toFixed(1)} ms (n=${samples.length})`);
+  fs.writeFileSync(path.join(artifacts, 'xr-latency.json'), JSON.stringify({ median, p95, samples }));
+  assert.ok(median < 200, `median latency ${median} ms`);
+  await setController('right', P, { squeeze: 0 });
+  await until(async () => !(await xr()).hands.right.engaged, 'the clutch released');
+});
+
+test('haptics rise near the pair limit; both triggers engage the e-stop within a stream frame', async () => {
+  // Spy on the right controller's actuator, then drive the right hand towards the left one.
+  await until(() => page.evaluate(() => !!window.capstack.xrActuator('right')), 'the right controller back in the session');
+  await page.evaluate(() => {
+    window.pulses = [];
+    const act = window.capstack.xrActuator('right');
+    act.pulse = (v, ms) => { window.pulses.push(v); return Promise.resolve(true); };
+  });
+  const s = await state();
+  const right = s.targets[TASK].position, left = s.targets.left_wrist.position;
+  const P = [0.2, 1.2, -0.4];
+  await setController('right', P, { squeeze: 1 });
+  await until(async () => (await xr()).hands.right.engaged, 'the clutch engaged');
+  const goal = sub(left, right); // robot-frame motion wanted → controller motion
+  const D = [goal[1] / MOTION, goal[2] / MOTION, goal[0] / MOTION];
+  for (let k = 1; k <= 10; k++) {
+    await setController('right', add(P, D.map((v) => (v * k) / 10)));
+    await sleep(80);
+  }
+  await until(() => page.evaluate(() => window.pulses.length > 0), 'a haptic pulse as the arms near each other', 8000);
+  const pulses = await page.evaluate(() => window.pulses);
+  assert.ok(pulses.every((v) => v > 0 && v <= 1), `pulse strengths in (0, 1]: ${pulses}`);
+  const dmin = Math.min(...(await state()).pairs.map((p) => p.d));
+  assert.ok(dmin < 0.2, `a pair is near: ${dmin}`);
+
+  // E-stop: both triggers pulled; the state stream reports it within about one frame.
+  await setController('right', add(P, D), { squeeze: 0 });
+  // The page's WebSocket is spied on: of the state frames stamped (server tick time, Unix s)
+  // after the estop command left the page, at most one — the frame being published as the
+  // command arrived — may lack estop. (Frames published before are still in the page's queue
+  // when the machine is loaded: they say nothing about the server.)
+  const r = await page.evaluate(() => new Promise((resolve, reject) => {
+    const send = WebSocket.prototype.send;
+    const t0 = performance.now();
+    WebSocket.prototype.send = function (data) {
+      if (typeof data === 'string' && data.includes('"type":"estop"')) {
+        const sent = performance.now(), sentUnix = (performance.timeOrigin + sent) / 1000;
+        let without = 0;
+        this.addEventListener('message', (e) => {
+          if (typeof e.data !== 'string' || !e.data.startsWith('{"type":"state"')) return;
+          const m = JSON.parse(e.data);
+          if (m.stamp < sentUnix) return;
+          if (!m.estop) { without++; return; }
+          resolve({ without, gestureMs: sent - t0, serverMs: (m.stamp - sentUnix) * 1000, pageMs: performance.now() - sent });
+        });
+        WebSocket.prototype.send = send;
+      }
+      return send.call(this, data);
+    };
+    window.xrDevice.controllers.left.updateButtonValue('trigger', 1);
+    window.xrDevice.controllers.right.updateButtonValue('trigger', 1);
+    setTimeout(() => reject(new Error('no estop in the state within 5 s')), 5000);
+  }));
+  console.log(`XR e-stop: gesture → command sent ${r.gestureMs.toFixed(1)} ms; sent → tick of the first state frame with estop ` +
+    `${r.serverMs.toFixed(1)} ms (${r.without} frame(s) without it after the send); sent → that frame in the page ${r.pageMs.toFixed(1)} ms`);
+  assert.ok(r.without <= 1, `estop within one stream frame of the command: ${r.without} frames after the send lacked it`);
+  assert.ok((await state()).estop);
+  await page.evaluate(() => { for (const s of ['left', 'right']) window.xrDevice.controllers[s].updateButtonValue('trigger', 0); });
+  assert.deepEqual(errors, [], 'no console errors');
+});

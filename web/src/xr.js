@@ -1,0 +1,258 @@
+// The dashboard in a headset (WebXR immersive-vr, three.js's WebXRManager): the same scene, seen
+// at a settable scale and placement, with controllers or tracked hands as clutched teleoperation
+// inputs (docs/xr.md).
+//
+// Clutch: while a controller's grip (or a hand's pinch) is held, that hand's target follows the
+// controller's motion relative to the pose where the grip closed, times the motion scale; on
+// release the target holds; a new grip starts from the held target, so nothing jumps. Lost
+// tracking (no pose, or an emulated position), the session ending or the page hidden drop every
+// clutch: the targets hold and, with nothing engaged, the lease is not renewed, so the robot holds
+// too. Both triggers pulled together engage the e-stop (released on the desktop page only).
+import * as THREE from 'three';
+
+const SEND_PERIOD = 40; // ms between set_targets of one hand (25 Hz, as the desktop gizmos)
+const HAPTIC_PERIOD = 100; // ms between haptic pulses of one controller
+const PINCH_ON = 0.015, PINCH_OFF = 0.03; // thumb-tip ↔ index-tip distance [m] (hysteresis)
+const SIDES = ['left', 'right'];
+
+/** Options (the query of the page): xrScale — the robot appears this many times its size;
+ *  xrMotion — target motion per controller motion; xrPlace — 'front' (the robot 1.2 m in front of
+ *  the operator, facing them) or 'inside' (the operator stands in the robot's base frame, facing
+ *  along its x axis). */
+export function xrOptions(q) {
+  const num = (k, d) => { const v = Number(q.get(k)); return v > 0 && v < 100 ? v : d; };
+  return { scale: num('xrScale', 1), motion: num('xrMotion', 1), place: q.get('xrPlace') === 'inside' ? 'inside' : 'front' };
+}
+
+export class XrTeleop {
+  constructor(app, options) {
+    this.app = app;
+    this.options = options;
+    this.session = null;
+    this.hands = Object.fromEntries(SIDES.map((s) => [s, this.freshHand(s)]));
+    this.rig = new THREE.Group(); // the operator's reference space, placed in the robot's (z-up) world
+    this.rig.name = 'xr-rig';
+    this.camera = new THREE.PerspectiveCamera(70, 1, 0.02, 50);
+    this.rig.add(this.camera);
+    this.place();
+    this.tmp = { p: new THREE.Vector3(), q: new THREE.Quaternion(), d: new THREE.Vector3() };
+    this.estopSent = false;
+    this.pulses = 0;
+    this.frames = 0; // XR animation frames
+    this.sources = 0; // input sources of the last frame
+    this.button = document.getElementById('btn-xr');
+    this.onFrame = (t, frame) => this.frame(t, frame);
+    const drop = () => this.dropAll('the page is hidden');
+    document.addEventListener('visibilitychange', () => { if (document.hidden) drop(); });
+    window.addEventListener('blur', drop);
+    if (this.button) this.button.addEventListener('click', () => (this.session ? this.session.end() : this.enter()));
+    this.probe();
+  }
+
+  freshHand(side) {
+    return { side, engaged: false, tracked: false, p0: new THREE.Vector3(), q0: new THREE.Quaternion(), t0: null, target: null,
+      lastSend: 0, lastPulse: 0, pinched: false, task: null, input: null, triggers: 0 };
+  }
+
+  async probe() {
+    const ok = !!(navigator.xr && await navigator.xr.isSessionSupported('immersive-vr').catch(() => false));
+    this.supported = ok;
+    if (this.button) {
+      this.button.hidden = !ok;
+      this.button.disabled = !ok;
+    }
+  }
+
+  /** The rig: reference space (y up, −z forward) → robot world (z up), scaled and placed. */
+  place() {
+    const { scale, place } = this.options;
+    const up = new THREE.Quaternion().setFromAxisAngle(new THREE.Vector3(1, 0, 0), Math.PI / 2); // y → z
+    const yaw = new THREE.Quaternion().setFromAxisAngle(new THREE.Vector3(0, 0, 1), place === 'inside' ? -Math.PI / 2 : Math.PI / 2);
+    this.rig.quaternion.copy(yaw).multiply(up);
+    this.rig.position.set(place === 'inside' ? 0 : 1.2 / scale, 0, 0);
+    this.rig.scale.setScalar(1 / scale);
+    this.rig.updateMatrixWorld(true);
+    this.axes = new THREE.Matrix4().makeRotationFromQuaternion(this.rig.quaternion); // motion: rotation only
+  }
+
+  setOptions(o) { Object.assign(this.options, o); this.place(); }
+
+  get presenting() { return !!this.session; }
+
+  async enter() {
+    if (this.session || !navigator.xr) return;
+    const view = this.app.view;
+    const session = await navigator.xr.requestSession('immersive-vr', { optionalFeatures: ['local-floor', 'hand-tracking'] });
+    this.session = session;
+    view.scene.add(this.rig);
+    view.renderer.xr.enabled = true;
+    view.renderer.xr.setReferenceSpaceType('local-floor');
+    session.addEventListener('end', () => this.onEnd());
+    session.addEventListener('visibilitychange', () => { if (session.visibilityState !== 'visible') this.dropAll('the headset view is hidden'); });
+    await view.renderer.xr.setSession(session);
+    view.renderer.setAnimationLoop(this.onFrame);
+    if (this.button) this.button.textContent = 'Exit VR';
+    this.app.logEvent('immersive session started (grip or pinch = clutch, both triggers = e-stop)');
+  }
+
+  onEnd() {
+    this.dropAll('the immersive session ended');
+    const view = this.app.view;
+    view.renderer.setAnimationLoop(null);
+    view.renderer.xr.enabled = false;
+    view.scene.remove(this.rig);
+    this.session = null;
+    this.estopSent = false;
+    if (this.button) this.button.textContent = 'Enter VR';
+    view.resize?.();
+    view.invalidate();
+  }
+
+  /** Every clutch opens: the targets hold where they are. */
+  dropAll(why) {
+    for (const h of Object.values(this.hands)) {
+      if (h.engaged) this.app.logEvent(`XR ${h.side} clutch released: ${why}`);
+      h.engaged = false;
+    }
+  }
+
+  /** The position task driven by a hand: the first position/pose target whose task names the side. */
+  taskFor(side) {
+    for (const h of this.app.view.targets.values())
+      if ((h.kind === 'position' || h.kind === 'pose') && !h.point && h.task.includes(side)) return h;
+    return null;
+  }
+
+  frame(t, frame) {
+    const app = this.app, view = app.view;
+    this.frames++;
+    if (app.stateDirty && app.model) {
+      app.stateDirty = false;
+      view.applyState(app.state);
+    }
+    if (frame) this.input(frame, performance.now());
+    view.renderer.render(view.scene, this.camera);
+  }
+
+  input(frame, now) {
+    const ref = this.app.view.renderer.xr.getReferenceSpace();
+    const seen = new Set();
+    let triggers = 0;
+    this.sources = frame.session.inputSources.length;
+    for (const src of frame.session.inputSources) {
+      const side = src.handedness;
+      if (side !== 'left' && side !== 'right') continue;
+      seen.add(side);
+      const h = this.hands[side];
+      h.input = src;
+      let pose = null, grip = false;
+      if (src.hand) {
+        const wrist = src.hand.get('wrist'), thumb = src.hand.get('thumb-tip'), index = src.hand.get('index-finger-tip');
+        pose = wrist && frame.getJointPose(wrist, ref);
+        const a = thumb && frame.getJointPose(thumb, ref), b = index && frame.getJointPose(index, ref);
+        if (a && b) {
+          const d = Math.hypot(a.transform.position.x - b.transform.position.x, a.transform.position.y - b.transform.position.y,
+            a.transform.position.z - b.transform.position.z);
+          h.pinched = h.pinched ? d < PINCH_OFF : d < PINCH_ON;
+        } else h.pinched = false;
+        grip = h.pinched;
+      } else {
+        const space = src.gripSpace || src.targetRaySpace;
+        pose = space && frame.getPose(space, ref);
+        const b = src.gamepad?.buttons;
+        grip = !!(b && b[1] && b[1].value > 0.5);
+        if (b && b[0] && b[0].value > 0.9) triggers++;
+      }
+      this.drive(h, pose, grip, now);
+    }
+    for (const side of SIDES) if (!seen.has(side)) this.drive(this.hands[side], null, false, now);
+    // Both triggers together: the e-stop (once per pull).
+    if (triggers === 2 && !this.estopSent) {
+      this.estopSent = true;
+      this.dropAll('e-stop');
+      this.app.estop();
+    } else if (triggers < 2) this.estopSent = false;
+    // The lease: renewed by the frame loop while a hand is engaged (set_targets renew it too).
+    const engaged = SIDES.some((s) => this.hands[s].engaged);
+    if (engaged && this.app.isOperator()) this.app.renewLease(now);
+  }
+
+  drive(h, pose, grip, now) {
+    const tracked = !!pose && !pose.emulatedPosition;
+    h.tracked = tracked;
+    const app = this.app;
+    if (!grip || !tracked || !app.isOperator() || app.state?.estop) {
+      if (h.engaged && !tracked) app.logEvent(`XR ${h.side} clutch released: tracking lost`);
+      h.engaged = false;
+      return;
+    }
+    const { p, q, d } = this.tmp;
+    const tp = pose.transform.position, tq = pose.transform.orientation;
+    p.set(tp.x, tp.y, tp.z);
+    q.set(tq.x, tq.y, tq.z, tq.w);
+    if (!h.engaged) {
+      const handle = this.taskFor(h.side);
+      if (!handle) return;
+      const st = app.state?.targets?.[handle.task];
+      const from = h.target && h.task === handle.task ? h.target : st?.position;
+      if (!from) return;
+      h.engaged = true;
+      h.task = handle.task;
+      h.kind = handle.kind;
+      h.p0.copy(p);
+      h.q0.copy(q);
+      h.t0 = [...from];
+      const o = st?.orientation;
+      h.o0 = o ? new THREE.Quaternion(o[0], o[1], o[2], o[3]) : null;
+      h.target = [...from];
+      h.lastSend = 0;
+    }
+    // Target = held target + motion scale × (controller motion since the grip, in robot axes).
+    d.copy(p).sub(h.p0).applyMatrix4(this.axes).multiplyScalar(this.options.motion);
+    h.target = [h.t0[0] + d.x, h.t0[1] + d.y, h.t0[2] + d.z];
+    if (now - h.lastSend >= SEND_PERIOD) {
+      h.lastSend = now;
+      const spec = { position: h.target.map(round) };
+      if (h.kind === 'pose' && h.o0) {
+        // The controller's rotation since the grip, expressed in robot axes, applied to the held orientation.
+        const rel = q.clone().multiply(h.q0.clone().invert());
+        const r = this.rig.quaternion;
+        const world = r.clone().multiply(rel).multiply(r.clone().invert()).multiply(h.o0);
+        spec.orientation = [world.x, world.y, world.z, world.w].map(round);
+      }
+      app.sendXrTarget(h.task, spec, now);
+    }
+    this.haptics(h, now);
+  }
+
+  /** A pulse rising from 0 at d_i to 1 at d_s for the nearest pair with a capsule of this side. */
+  haptics(h, now) {
+    const act = h.input?.gamepad?.hapticActuators?.[0];
+    const s = this.app.state, pairs = this.app.pairByIndex;
+    if (!act || !s?.pairs || !pairs || now - h.lastPulse < HAPTIC_PERIOD) return;
+    let strength = 0;
+    for (const sp of s.pairs) {
+      const p = pairs.get(sp.i);
+      if (!p || sp.d == null || !(p.d_i > p.d_s)) continue;
+      if (!String(p.a).includes(h.side) && !String(p.b ?? '').includes(h.side)) continue;
+      strength = Math.max(strength, Math.min(1, Math.max(0, (p.d_i - sp.d) / (p.d_i - p.d_s))));
+    }
+    if (strength <= 0) return;
+    h.lastPulse = now;
+    this.pulses++;
+    act.pulse(strength, HAPTIC_PERIOD).catch(() => {});
+  }
+
+  /** For tests and the status line. */
+  status() {
+    return {
+      supported: !!this.supported, presenting: this.presenting, frames: this.frames, sources: this.sources, pulses: this.pulses, options: { ...this.options },
+      hands: Object.fromEntries(SIDES.map((s) => {
+        const h = this.hands[s];
+        return [s, { engaged: h.engaged, tracked: h.tracked, task: h.task, target: h.target && [...h.target] }];
+      })),
+    };
+  }
+}
+
+function round(x) { return Math.round(x * 1e5) / 1e5; }
