@@ -29,11 +29,12 @@ export function startServer({ port = 0, extra = [], webRoot = path.join(root, 'w
     const timer = setTimeout(() => { proc.kill('SIGKILL'); reject(new Error(`server did not start:\n${out}`)); }, 20000);
     const onData = (d) => {
       out += d.toString();
-      const m = out.match(/listening on http:\/\/([^/\s]+)\//);
+      const m = out.match(/listening on (https?):\/\/([^/\s]+)\//); // https with --tls-*
       if (m) {
         clearTimeout(timer);
+        const [, scheme, host] = m;
         resolve({
-          proc, url: `http://${m[1]}/`, port: Number(m[1].split(':').pop()), log: () => out,
+          proc, url: `${scheme}://${host}/`, port: Number(host.split(':').pop()), log: () => out,
           stop: () => new Promise((res) => {
             if (proc.exitCode !== null) return res(proc.exitCode);
             proc.once('exit', (code) => res(code));

@@ -5,13 +5,15 @@
 //   node --test tests/browser/xr.test.mjs
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
+import crypto from 'node:crypto';
 import fs from 'node:fs';
+import os from 'node:os';
 import path from 'node:path';
 import { startServer, launchBrowser, until, sleep, root, artifacts } from './server.mjs';
 
 const MOTION = 0.5; // ?xrMotion: target motion per controller motion
 const TASK = 'right_wrist';
-let server, browser, page;
+let server, browser, page, stateDir;
 const errors = [];
 
 // The dashboard's mapping of reference-space motion (y up, −z forward) into the robot's world for
@@ -20,8 +22,14 @@ const toRobot = ([a, b, c]) => [c * MOTION, a * MOTION, b * MOTION];
 
 before(async () => {
   fs.mkdirSync(artifacts, { recursive: true });
-  server = await startServer();
-  browser = await launchBrowser({ viewport: { width: 1200, height: 800 } });
+  // Over HTTPS/WSS as a headset on the LAN uses it: the server's self-signed certificate, which
+  // Chromium trusts by its public key's hash (as an operator accepts it after comparing).
+  stateDir = fs.mkdtempSync(path.join(os.tmpdir(), 'capstack-xr-tls-'));
+  server = await startServer({ extra: ['--tls-self-signed', '--state-dir', stateDir] });
+  assert.match(server.url, /^https:/);
+  const cert = new crypto.X509Certificate(fs.readFileSync(path.join(stateDir, 'tls/cert.pem')));
+  const spki = crypto.createHash('sha256').update(cert.publicKey.export({ type: 'spki', format: 'der' })).digest('base64');
+  browser = await launchBrowser({ viewport: { width: 1200, height: 800 }, args: [`--ignore-certificate-errors-spki-list=${spki}`] });
   await browser.context.addInitScript({ path: path.join(root, 'web/node_modules/iwer/build/iwer.min.js') });
   await browser.context.addInitScript(() => {
     const device = new window.IWER.XRDevice(window.IWER.metaQuest3);
@@ -45,6 +53,7 @@ before(async () => {
 after(async () => {
   if (browser) await browser.close();
   if (server) assert.equal(await server.stop(), 0, 'server exits cleanly on SIGTERM');
+  if (stateDir) fs.rmSync(stateDir, { recursive: true, force: true });
 });
 
 const state = () => page.evaluate(() => window.capstack.lastState());
@@ -67,6 +76,7 @@ async function targetSettles(expected, what, tol = 0.001) {
 
 test('Enter VR: an immersive session renders the scene; the clutch drives the hand target and the robot follows', async () => {
   await until(() => page.evaluate(() => !document.getElementById('btn-xr').hidden), 'the Enter VR button (immersive-vr offered)');
+  assert.ok(await page.evaluate(() => location.protocol === 'https:' && window.isSecureContext), 'the page is served over HTTPS');
   await page.click('#btn-operator');
   await until(async () => (await state()).operator != null, 'the operator role');
   await page.click('#btn-xr');
