@@ -48,6 +48,21 @@ before(async () => {
   page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
   await page.goto(`${server.url}?xrMotion=${MOTION}`, { waitUntil: 'load' });
   await until(() => page.evaluate(() => window.capstack && window.capstack.ready()), 'the dashboard to be ready', 30000);
+  // A gaze task for the head to drive, pushed by a client of its own before the page takes the role.
+  await page.evaluate(() => new Promise((resolve, reject) => {
+    const ws = new WebSocket(`wss://${location.host}/ws`);
+    const cmds = [{ type: 'take_operator' }, { type: 'push_task', task: { name: 'look', type: 'gaze', link: 'head_2_link' } },
+      { type: 'release_operator' }];
+    let k = 0;
+    const next = () => ws.send(JSON.stringify({ id: k + 1, ...cmds[k] }));
+    ws.onopen = next;
+    ws.onmessage = (e) => {
+      const m = JSON.parse(e.data);
+      if (m.type === 'error') reject(new Error(JSON.stringify(m)));
+      if (m.type === 'ack' && m.id === k + 1) { if (++k === cmds.length) { ws.close(); resolve(); } else next(); }
+    };
+  }));
+  await until(() => page.evaluate(() => window.capstack.targetNames().includes('look')), 'the gaze target in the page');
 });
 
 after(async () => {
@@ -143,7 +158,12 @@ test('tracking loss holds the target; pinch of a tracked hand is a clutch too', 
   await sleep(300);
   assert.ok(near(await target(), held, 0.001), 'the target holds while the position is emulated');
   await page.evaluate(() => { window.setTracked('right', true); });
-  await until(async () => (await xr()).hands.right.engaged, 'tracked again with the grip held: engaged from here');
+  await sleep(300);
+  assert.equal((await xr()).hands.right.engaged, false, 'tracked again with the grip still held: open until a new grip');
+  await setController('right', add(P, [0.1, 0.1, 0.1]), { squeeze: 0 });
+  await sleep(100);
+  await setController('right', add(P, [0.1, 0.1, 0.1]), { squeeze: 1 });
+  await until(async () => (await xr()).hands.right.engaged, 'a new grip engages');
   await sleep(200);
   assert.ok(near(await target(), held, 0.001), 'regaining tracking does not jump');
   await page.evaluate(() => { window.xrDevice.controllers.right.connected = false; });
@@ -168,6 +188,40 @@ test('tracking loss holds the target; pinch of a tracked hand is a clutch too', 
   await page.evaluate(() => window.xrDevice.hands.right.updatePinchValue(0));
   await until(async () => !(await xr()).hands.right.engaged, 'the pinch released');
   await page.evaluate(() => { window.xrDevice.primaryInputMode = 'controller'; });
+});
+
+test('the head drives the gaze task (thumbstick toggle); blur drops the head gaze and every clutch', async () => {
+  const gaze = async () => (await state()).targets.look.point;
+  const click = async () => {
+    await page.evaluate(() => window.xrDevice.controllers.left.updateButtonValue('thumbstick', 1));
+    await sleep(150);
+    await page.evaluate(() => window.xrDevice.controllers.left.updateButtonValue('thumbstick', 0));
+  };
+  const H = [0, 1.6, 0];
+  await page.evaluate((p) => window.xrDevice.position.set(p[0], p[1], p[2]), H);
+  await click();
+  await until(async () => (await xr()).gaze, 'the head gaze on');
+  let g0;
+  await until(async () => { const x = await xr(); return x.gazePoint && near(g0 = await gaze(), x.gazePoint, 0.001); }, 'the gaze target at the sent point');
+  const D = [0.1, -0.2, 0.3];
+  await page.evaluate((p) => window.xrDevice.position.set(p[0], p[1], p[2]), add(H, D));
+  const want = add(g0, toRobot(D).map((v) => v / MOTION)); // the view's mapping (no motion scale)
+  let last;
+  await until(async () => near(last = await gaze(), want, 0.001), `the gaze point moved with the head: ${last} vs ${want}`, 5000);
+
+  // Blur (the headset taken off): head gaze off, the engaged clutch released, the targets hold.
+  const P = [0.3, 1.2, -0.4];
+  await setController('right', P, { squeeze: 1 });
+  await until(async () => (await xr()).hands.right.engaged, 'the clutch engaged');
+  await sleep(150);
+  const held = await target();
+  await page.evaluate(() => window.dispatchEvent(new Event('blur')));
+  await until(async () => { const x = await xr(); return !x.gaze && !x.hands.right.engaged; }, 'gaze and clutch dropped on blur');
+  await page.evaluate((p) => window.xrDevice.position.set(p[0], p[1], p[2]), H);
+  await setController('right', add(P, [0.1, 0, 0]), { squeeze: 0 });
+  await sleep(300);
+  assert.ok(near(await target(), held, 0.001), 'the hand target holds after blur');
+  assert.ok(near(await gaze(), want, 0.001), 'the gaze target holds after blur');
 });
 
 test('latency: controller pose change → state frame with the moved target', async () => {

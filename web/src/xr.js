@@ -6,8 +6,8 @@
 // controller's motion relative to the pose where the grip closed, times the motion scale; on
 // release the target holds; a new grip starts from the held target, so nothing jumps. Lost
 // tracking (no pose, or an emulated position), the session ending or the page hidden drop every
-// clutch: the targets hold and, with nothing engaged, the lease is not renewed, so the robot holds
-// too. Both triggers pulled together engage the e-stop (released on the desktop page only).
+// clutch (it stays open until the grip is opened and closed again): the targets hold and, with
+// nothing engaged, the lease is not renewed, so the robot holds too. Both triggers pulled together engage the e-stop (released on the desktop page only).
 import * as THREE from 'three';
 
 const SEND_PERIOD = 40; // ms between set_targets of one hand (25 Hz, as the desktop gizmos)
@@ -18,10 +18,12 @@ const SIDES = ['left', 'right'];
 /** Options (the query of the page): xrScale — the robot appears this many times its size;
  *  xrMotion — target motion per controller motion; xrPlace — 'front' (the robot 1.2 m in front of
  *  the operator, facing them) or 'inside' (the operator stands in the robot's base frame, facing
- *  along its x axis). */
+ *  along its x axis); xrGaze=1 — the head drives the gaze task from the start (a thumbstick press
+ *  toggles it). */
 export function xrOptions(q) {
   const num = (k, d) => { const v = Number(q.get(k)); return v > 0 && v < 100 ? v : d; };
-  return { scale: num('xrScale', 1), motion: num('xrMotion', 1), place: q.get('xrPlace') === 'inside' ? 'inside' : 'front' };
+  return { scale: num('xrScale', 1), motion: num('xrMotion', 1), place: q.get('xrPlace') === 'inside' ? 'inside' : 'front',
+    gaze: q.get('xrGaze') === '1' };
 }
 
 export class XrTeleop {
@@ -37,6 +39,10 @@ export class XrTeleop {
     this.place();
     this.tmp = { p: new THREE.Vector3(), q: new THREE.Quaternion(), d: new THREE.Vector3() };
     this.estopSent = false;
+    this.gaze = !!options.gaze; // the head pose drives the gaze task
+    this.gazeSent = 0;
+    this.gazePoint = null;
+    this.stickDown = false;
     this.pulses = 0;
     this.frames = 0; // XR animation frames
     this.sources = 0; // input sources of the last frame
@@ -51,7 +57,7 @@ export class XrTeleop {
 
   freshHand(side) {
     return { side, engaged: false, tracked: false, p0: new THREE.Vector3(), q0: new THREE.Quaternion(), t0: null, target: null,
-      lastSend: 0, lastPulse: 0, pinched: false, task: null, input: null, triggers: 0 };
+      lastSend: 0, lastPulse: 0, pinched: false, blocked: false, task: null, input: null, triggers: 0 };
   }
 
   async probe() {
@@ -110,8 +116,11 @@ export class XrTeleop {
 
   /** Every clutch opens: the targets hold where they are. */
   dropAll(why) {
+    if (this.gaze) this.app.logEvent(`XR head gaze off: ${why}`);
+    this.gaze = false;
     for (const h of Object.values(this.hands)) {
       if (h.engaged) this.app.logEvent(`XR ${h.side} clutch released: ${why}`);
+      if (h.engaged) h.blocked = true; // until the grip opens
       h.engaged = false;
     }
   }
@@ -137,7 +146,7 @@ export class XrTeleop {
   input(frame, now) {
     const ref = this.app.view.renderer.xr.getReferenceSpace();
     const seen = new Set();
-    let triggers = 0;
+    let triggers = 0, stick = false;
     this.sources = frame.session.inputSources.length;
     for (const src of frame.session.inputSources) {
       const side = src.handedness;
@@ -162,6 +171,7 @@ export class XrTeleop {
         const b = src.gamepad?.buttons;
         grip = !!(b && b[1] && b[1].value > 0.5);
         if (b && b[0] && b[0].value > 0.9) triggers++;
+        if (b && b[3] && b[3].pressed) stick = true;
       }
       this.drive(h, pose, grip, now);
     }
@@ -172,6 +182,13 @@ export class XrTeleop {
       this.dropAll('e-stop');
       this.app.estop();
     } else if (triggers < 2) this.estopSent = false;
+    // A thumbstick press toggles the head gaze.
+    if (stick && !this.stickDown) {
+      this.gaze = !this.gaze;
+      this.app.logEvent(`XR head gaze ${this.gaze ? 'on' : 'off'}`);
+    }
+    this.stickDown = stick;
+    this.headGaze(frame, ref, now);
     // The lease: renewed by the frame loop while a hand is engaged (set_targets renew it too).
     const engaged = SIDES.some((s) => this.hands[s].engaged);
     if (engaged && this.app.isOperator()) this.app.renewLease(now);
@@ -181,8 +198,10 @@ export class XrTeleop {
     const tracked = !!pose && !pose.emulatedPosition;
     h.tracked = tracked;
     const app = this.app;
-    if (!grip || !tracked || !app.isOperator() || app.state?.estop) {
+    if (!grip) h.blocked = false;
+    if (!grip || !tracked || h.blocked || !app.isOperator() || app.state?.estop) {
       if (h.engaged && !tracked) app.logEvent(`XR ${h.side} clutch released: tracking lost`);
+      if (h.engaged) h.blocked = grip; // a dropped clutch needs the grip opened and closed again
       h.engaged = false;
       return;
     }
@@ -225,6 +244,23 @@ export class XrTeleop {
     this.haptics(h, now);
   }
 
+  /** With the head gaze on: the gaze task's point 2 m (in the headset's metres) ahead of the
+   *  head, in the robot's world, sent at the hands' rate; nothing without a tracked head pose. */
+  headGaze(frame, ref, now) {
+    const app = this.app;
+    if (!this.gaze || !app.isOperator() || app.state?.estop || now - this.gazeSent < SEND_PERIOD) return;
+    const viewer = frame.getViewerPose(ref);
+    if (!viewer || viewer.emulatedPosition) return;
+    let task = null;
+    for (const h of app.view.targets.values()) if (h.kind === 'gaze') { task = h.task; break; }
+    if (!task) return;
+    const head = new THREE.Matrix4().fromArray(viewer.transform.matrix);
+    const p = new THREE.Vector3(0, 0, -2).applyMatrix4(head).applyMatrix4(this.rig.matrixWorld);
+    this.gazeSent = now;
+    this.gazePoint = [p.x, p.y, p.z].map(round);
+    app.sendXrTarget(task, { point: this.gazePoint }, now);
+  }
+
   /** A pulse rising from 0 at d_i to 1 at d_s for the nearest pair with a capsule of this side. */
   haptics(h, now) {
     const act = h.input?.gamepad?.hapticActuators?.[0];
@@ -246,7 +282,8 @@ export class XrTeleop {
   /** For tests and the status line. */
   status() {
     return {
-      supported: !!this.supported, presenting: this.presenting, frames: this.frames, sources: this.sources, pulses: this.pulses, options: { ...this.options },
+      supported: !!this.supported, presenting: this.presenting, frames: this.frames, sources: this.sources, pulses: this.pulses,
+      gaze: this.gaze, gazePoint: this.gazePoint, options: { ...this.options },
       hands: Object.fromEntries(SIDES.map((s) => {
         const h = this.hands[s];
         return [s, { engaged: h.engaged, tracked: h.tracked, task: h.task, target: h.target && [...h.target] }];
