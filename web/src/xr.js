@@ -95,6 +95,20 @@ export class XrTeleop {
     view.renderer.xr.setReferenceSpaceType('local-floor');
     session.addEventListener('end', () => this.onEnd());
     session.addEventListener('visibilitychange', () => { if (session.visibilityState !== 'visible') this.dropAll('the headset view is hidden'); });
+    // A ball at each controller's grip (three moves it and hides it without a pose): grey while
+    // open, yellow while engaged.
+    if (!this.grips) {
+      const geometry = new THREE.SphereGeometry(0.025, 16, 12);
+      this.grips = [0, 1].map((i) => {
+        const grip = view.renderer.xr.getControllerGrip(i);
+        const ball = new THREE.Mesh(geometry, new THREE.MeshBasicMaterial({ color: 0x9aa4b2 }));
+        grip.add(ball);
+        grip.addEventListener('connected', (e) => { grip.userData.side = e.data.handedness; });
+        grip.addEventListener('disconnected', () => { grip.userData.side = null; });
+        this.rig.add(grip);
+        return { grip, ball };
+      });
+    }
     await view.renderer.xr.setSession(session);
     view.renderer.setAnimationLoop(this.onFrame);
     if (this.button) this.button.textContent = 'Exit VR';
@@ -140,6 +154,7 @@ export class XrTeleop {
       view.applyState(app.state);
     }
     if (frame) this.input(frame, performance.now());
+    for (const { grip, ball } of this.grips) ball.material.color.setHex(this.hands[grip.userData.side]?.engaged ? 0xf5c542 : 0x9aa4b2);
     view.renderer.render(view.scene, this.camera);
   }
 
@@ -283,7 +298,8 @@ export class XrTeleop {
   status() {
     return {
       supported: !!this.supported, presenting: this.presenting, frames: this.frames, sources: this.sources, pulses: this.pulses,
-      gaze: this.gaze, gazePoint: this.gazePoint, options: { ...this.options },
+      gaze: this.gaze, gazePoint: this.gazePoint,
+      grips: (this.grips || []).filter((g) => g.grip.visible).map((g) => g.grip.userData.side), options: { ...this.options },
       hands: Object.fromEntries(SIDES.map((s) => {
         const h = this.hands[s];
         return [s, { engaged: h.engaged, tracked: h.tracked, task: h.task, target: h.target && [...h.target] }];
