@@ -25,6 +25,9 @@ if(CAPSTACK_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(fcl REQUIRED)
 find_package(urdfdom REQUIRED)
@@ -37,6 +40,21 @@ add_subdirectory(core)
 add_subdirectory(perception)
 add_subdirectory(apps)
 add_subdirectory(server)
+
+# The installed library: `cmake --install build/release --prefix DIR` gives find_package(capstack)
+# (target capstack::core) and pkg-config's capstack.pc; docs/robots.md shows both in use.
+install(EXPORT capstackTargets NAMESPACE capstack:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/capstack)
+configure_package_config_file(cmake/capstackConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/capstackConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/capstack)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/capstackConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/capstackConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/capstackConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/capstack)
+# pkg-config finds the prefix from the file's own place, so `cmake --install --prefix` anywhere works.
+file(RELATIVE_PATH CAPSTACK_PC_TO_PREFIX "/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/")
+configure_file(cmake/capstack.pc.in ${CMAKE_CURRENT_BINARY_DIR}/capstack.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/capstack.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+install(DIRECTORY models/ DESTINATION ${CMAKE_INSTALL_DATADIR}/capstack/models)
 
 if(CAPSTACK_BUILD_TESTS)
   enable_testing()

@@ -18,3 +18,10 @@ foreach(src ${CAPSTACK_UNIT_TESTS})
   endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endforeach()
+
+# The installed library: find_package(capstack) and pkg-config from a scratch prefix. Not under the
+# sanitizers (the consumer would need their runtime on its own link line).
+if(NOT CAPSTACK_SANITIZE)
+  add_test(NAME install_consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/run.sh ${CMAKE_BINARY_DIR})
+  set_tests_properties(install_consumer PROPERTIES TIMEOUT 300)
+endif()
