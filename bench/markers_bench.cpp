@@ -52,6 +52,7 @@ const Setup& setup(int w, int h, int decimate) {
     s = std::make_unique<Setup>();
     s->config.cameras.push_back(camera(w, h));
     s->config.detector.decimate = decimate;
+    s->config.detector.refine_edges = true;
     s->config.detector.threads = 1;
     s->config.objects.push_back(ObjectSpec{0, "ball", Role::Obstacle, capstack::geometry::Sphere{0.08}, Eigen::Isometry3d::Identity(), "", ""});
     s->image = renderTags(s->config.cameras[0], {{0, 0.16, tagAt({-0.15, 0.05, 0.6}, 0.4)},
@@ -80,11 +81,11 @@ void BM_BareApriltag(benchmark::State& state) {
   apriltag_family_t* fam = tag36h11_create();
   apriltag_detector_t* td = apriltag_detector_create();
   apriltag_detector_add_family_bits(td, fam, s.config.detector.max_hamming);
-  td->quad_decimate = static_cast<float>(s.config.detector.decimate);
+  td->quad_decimate = static_cast<float>(*s.config.detector.decimate);
   td->quad_sigma = static_cast<float>(s.config.detector.blur);
   td->nthreads = s.config.detector.threads;
   td->decode_sharpening = s.config.detector.sharpening;
-  td->refine_edges = s.config.detector.refine_edges;
+  td->refine_edges = *s.config.detector.refine_edges;
   image_u8_t im{s.image.cols, s.image.rows, static_cast<int32_t>(s.image.step[0]), s.image.data};
   int n = 0;
   for (auto _ : state) {

@@ -33,6 +33,10 @@ CameraConfig parseCamera(const json& j, const model::RobotModel* model, const st
   c.height = static_cast<int>(scenario::numberOr(j, "height", c.height, where));
   if (c.width <= 0 || c.height <= 0 || c.width > 16384 || c.height > 16384)
     throw std::invalid_argument(where + ": width and height must be 1..16384");
+  if (j.contains("min_tag_pixels")) {
+    c.min_tag_pixels = scenario::number(j["min_tag_pixels"], where + ".min_tag_pixels");
+    if (!(*c.min_tag_pixels >= 4.0 && *c.min_tag_pixels <= 16384.0)) throw std::invalid_argument(where + ".min_tag_pixels: must be 4..16384");
+  }
   const json& k = j.value("intrinsics", json());
   if (!k.is_object()) throw std::invalid_argument(where + ".intrinsics: expected {fx, fy, cx, cy}");
   c.K.fx = scenario::number(k.value("fx", json()), where + ".intrinsics.fx");

@@ -11,7 +11,7 @@ double since(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
-MarkerPipeline::MarkerPipeline(const PerceptionConfig& config) : config_(config), detector_(config.detector) {}
+MarkerPipeline::MarkerPipeline(const PerceptionConfig& config) : config_(config) {}
 
 void MarkerPipeline::process(const std::string& camera_name, const cv::Mat& grey, double now, FrameResult& out) {
   const CameraConfig* camera = config_.camera(camera_name);
@@ -25,7 +25,9 @@ void MarkerPipeline::process(const std::string& camera_name, const cv::Mat& grey
   out.height = grey.rows;
   out.tags.clear();
   const auto t0 = std::chrono::steady_clock::now();
-  detector_.detect(grey, detections_);
+  auto& detector = detectors_[camera_name];
+  if (!detector) detector = std::make_unique<TagDetector>(config_.detectorFor(*camera));
+  detector->detect(grey, detections_);
   out.detect_seconds = since(t0);
   const auto t1 = std::chrono::steady_clock::now();
   for (const TagDetection& d : detections_) {

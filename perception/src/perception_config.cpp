@@ -39,6 +39,12 @@ const ObjectSpec* PerceptionConfig::objectForTag(int id) const {
   return nullptr;
 }
 
+DetectorConfig PerceptionConfig::detectorFor(const CameraConfig& camera) const {
+  DetectorConfig d = detector;
+  if (camera.min_tag_pixels) d.min_tag_pixels = camera.min_tag_pixels;  // the camera knows its view best
+  return resolveDetectorConfig(d, camera.width, camera.height);
+}
+
 namespace {
 
 Eigen::Isometry3d parseOffset(const json& j, const std::string& where) {
@@ -104,6 +110,9 @@ PerceptionConfig parseBody(const json& j, const model::RobotModel& model) {
   c.max_reprojection_error = scenario::numberOr(j, "max_reprojection_error", c.max_reprojection_error, "perception");
   c.pose.ambiguity_ratio = scenario::numberOr(j, "ambiguity_ratio", c.pose.ambiguity_ratio, "perception");
   c.ignore_unknown_tags = scenario::boolOr(j, "ignore_unknown_tags", c.ignore_unknown_tags, "perception");
+  const double budget = scenario::numberOr(j, "max_image_pixels", static_cast<double>(c.max_image_pixels), "perception");
+  if (!(budget >= 1.0 && budget <= 268435456.0)) throw std::invalid_argument("perception.max_image_pixels: must be 1..268435456");
+  c.max_image_pixels = static_cast<std::int64_t>(budget);
   const json& cams = j.value("cameras", json::array());
   if (!cams.is_array()) throw std::invalid_argument("perception.cameras: expected an array");
   std::set<std::string> names;
@@ -111,6 +120,8 @@ PerceptionConfig parseBody(const json& j, const model::RobotModel& model) {
     c.cameras.push_back(parseCamera(cj, &model, "perception.cameras"));
     if (!names.insert(c.cameras.back().name).second)
       throw std::invalid_argument("perception.cameras: duplicate camera '" + c.cameras.back().name + "'");
+    if (std::int64_t{c.cameras.back().width} * c.cameras.back().height > c.max_image_pixels)
+      throw std::invalid_argument("perception.cameras." + c.cameras.back().name + ": width x height is over perception.max_image_pixels");
   }
   const json& objs = j.value("objects", json::array());
   if (!objs.is_array()) throw std::invalid_argument("perception.objects: expected an array");

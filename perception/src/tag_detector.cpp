@@ -14,6 +14,8 @@
 
 #include <opencv2/core.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <stdexcept>
 
@@ -70,19 +72,38 @@ DetectorConfig parseDetectorConfig(const nlohmann::json& j, const std::string& w
   if (!j.is_object()) throw std::invalid_argument(where + ": expected an object");
   if (j.contains("family")) c.family = scenario::string(j, "family", where);
   familyEntry(c.family);  // throws for an unknown one
-  c.decimate = scenario::numberOr(j, "decimate", c.decimate, where);
+  if (j.contains("decimate")) c.decimate = scenario::number(j["decimate"], where + ".decimate");
+  if (j.contains("min_tag_pixels")) c.min_tag_pixels = scenario::number(j["min_tag_pixels"], where + ".min_tag_pixels");
   c.threads = static_cast<int>(scenario::numberOr(j, "threads", c.threads, where));
   c.sharpening = scenario::numberOr(j, "sharpening", c.sharpening, where);
   c.blur = scenario::numberOr(j, "blur", c.blur, where);
-  c.refine_edges = scenario::boolOr(j, "refine_edges", c.refine_edges, where);
+  if (j.contains("refine_edges")) c.refine_edges = scenario::boolOr(j, "refine_edges", true, where);
   c.max_hamming = static_cast<int>(scenario::numberOr(j, "max_hamming", c.max_hamming, where));
   c.min_margin = scenario::numberOr(j, "min_margin", c.min_margin, where);
-  if (c.decimate < 1.0 || c.decimate > 8.0) throw std::invalid_argument(where + ".decimate: must be 1..8");
+  // libapriltag decimates by 1.5 or by the integer part of the factor, but scales the corners
+  // back by the factor itself: other values would misplace every detection.
+  if (c.decimate && !(*c.decimate == 1.5 || (*c.decimate >= 1.0 && *c.decimate <= 8.0 && *c.decimate == std::floor(*c.decimate))))
+    throw std::invalid_argument(where + ".decimate: must be 1, 1.5 or an integer 2..8");
+  if (c.min_tag_pixels && !(*c.min_tag_pixels >= 4.0 && *c.min_tag_pixels <= 16384.0))
+    throw std::invalid_argument(where + ".min_tag_pixels: must be 4..16384");
   if (c.threads < 1 || c.threads > 64) throw std::invalid_argument(where + ".threads: must be 1..64");
   if (c.sharpening < 0.0 || c.sharpening > 10.0) throw std::invalid_argument(where + ".sharpening: must be 0..10");
   if (c.blur < 0.0 || c.blur > 10.0) throw std::invalid_argument(where + ".blur: must be 0..10");
-  if (c.max_hamming < 0 || c.max_hamming > 3) throw std::invalid_argument(where + ".max_hamming: must be 0..3");
+  // 3 would build a 1.2 GB lookup table in ~12 s per camera (docs/markers.md).
+  if (c.max_hamming < 0 || c.max_hamming > 2) throw std::invalid_argument(where + ".max_hamming: must be 0..2");
   if (c.min_margin < 0.0) throw std::invalid_argument(where + ".min_margin: must be >= 0");
+  return c;
+}
+
+DetectorConfig resolveDetectorConfig(const DetectorConfig& in, int width, int height) {
+  DetectorConfig c = in;
+  if (!c.min_tag_pixels) c.min_tag_pixels = std::max(4.0, std::min(width, height) / kDefaultTagFraction);
+  if (!c.decimate) {
+    c.decimate = 1.0;
+    for (const double d : {1.5, 2.0, 3.0, 4.0})
+      if (*c.min_tag_pixels / d >= kMinDecimatedTagPixels) c.decimate = d;
+  }
+  if (!c.refine_edges) c.refine_edges = *c.decimate > 1.0;
   return c;
 }
 
@@ -90,11 +111,9 @@ TagDetector::TagDetector(const DetectorConfig& config) : config_(config), h_(std
   h_->td = apriltag_detector_create();
   if (!h_->td) throw std::runtime_error("apriltag_detector_create failed");
   apriltag_detector_add_family_bits(h_->td, h_->fam.fam, config.max_hamming);
-  h_->td->quad_decimate = static_cast<float>(config.decimate);
   h_->td->quad_sigma = static_cast<float>(config.blur);
   h_->td->nthreads = config.threads;
   h_->td->decode_sharpening = config.sharpening;
-  h_->td->refine_edges = config.refine_edges;
 }
 
 TagDetector::~TagDetector() {
@@ -104,6 +123,13 @@ TagDetector::~TagDetector() {
 void TagDetector::detect(const cv::Mat& grey, std::vector<TagDetection>& out) {
   out.clear();
   if (grey.type() != CV_8UC1) throw std::invalid_argument("TagDetector: expected an 8-bit single-channel image");
+  if (grey.cols != width_ || grey.rows != height_) {
+    const DetectorConfig r = resolveDetectorConfig(config_, grey.cols, grey.rows);
+    h_->td->quad_decimate = static_cast<float>(*r.decimate);
+    h_->td->refine_edges = *r.refine_edges;
+    width_ = grey.cols;
+    height_ = grey.rows;
+  }
   image_u8_t im{grey.cols, grey.rows, static_cast<int32_t>(grey.step[0]), grey.data};
   zarray_t* dets = apriltag_detector_detect(h_->td, &im);
   for (int i = 0; i < zarray_size(dets); ++i) {

@@ -45,7 +45,8 @@ const char* kUsage =
     "  --joints J=V,...    robot joint positions [rad] over home, for a camera on a link and the\n"
     "                      default path (e.g. head_1_joint=0.4,head_2_joint=0.2)\n"
     "  --in-camera         --from/--to are in the camera's optical frame (x right, y down, z ahead)\n"
-    "  --video FILE        also write the frames as a Motion-JPEG .avi at --fps (for --camera)\n";
+    "  --video FILE        also write the frames as a Motion-JPEG .avi at --fps (for --camera)\n"
+    "  --format png|jpg    format of the frame files (default png; jpg at quality 95)\n";
 
 Eigen::Vector3d parseVec(const std::string& s, const char* flag) {
   Eigen::Vector3d v;
@@ -72,7 +73,7 @@ std::vector<std::pair<std::string, double>> parseJoints(const std::string& s) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string scenario_path, camera_name, out_dir, video_path, link = "arm_right_tool_link";
+  std::string scenario_path, camera_name, out_dir, video_path, format = "png", link = "arm_right_tool_link";
   std::vector<std::pair<std::string, double>> joints;
   bool in_camera = false;
   int frames = 60, tag = -1;
@@ -106,8 +107,10 @@ int main(int argc, char** argv) {
       else if (a == "--seed") seed = std::stoull(v);
       else if (a == "--joints") joints = parseJoints(v);
       else if (a == "--video") video_path = v;
+      else if (a == "--format") format = v;
       else throw std::invalid_argument("unknown option " + a);
     }
+    if (format != "png" && format != "jpg") throw std::invalid_argument("--format: png or jpg");
     if (scenario_path.empty() || out_dir.empty()) throw std::invalid_argument("--scenario and --out are required");
     if (frames < 1 || frames > 100000 || !(fps > 0.0)) throw std::invalid_argument("--frames must be >= 1 and --fps > 0");
   } catch (const std::exception& e) {
@@ -182,8 +185,8 @@ int main(int argc, char** argv) {
       const cv::Mat image = perception::renderTags(*camera, {{tag, config.tagSize(tag), X_WC.inverse() * X_WT}}, ro,
                                                    config.detector.family);
       char name[64];
-      std::snprintf(name, sizeof name, "frames/frame_%05d.png", f);
-      if (!cv::imwrite((fs::path(out_dir) / name).string(), image)) throw std::runtime_error(std::string("cannot write ") + name);
+      std::snprintf(name, sizeof name, "frames/frame_%05d.%s", f, format.c_str());
+      if (!cv::imwrite((fs::path(out_dir) / name).string(), image, {cv::IMWRITE_JPEG_QUALITY, 95})) throw std::runtime_error(std::string("cannot write ") + name);
       if (video.isOpened()) {
         cv::Mat bgr = image;
         if (image.channels() == 1) cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);

@@ -16,6 +16,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import unittest
 import zlib
@@ -198,6 +199,7 @@ class MarkersTest(ServerTest):
                                 {"Content-Type": "image/png", "X-Capture-Time": str(time.time())})
             self.assertEqual(status, 202, data)
             self.assertEqual(json.loads(data)["camera"], "front")
+            await c.event("object_appeared", timeout=20)  # processed: now it is the camera's last good image
             status, ctype, data = srv.get("/api/cameras/front/image")
             self.assertEqual((status, ctype), (200, "image/png"))
             self.assertEqual(data, self.images[0])
@@ -213,11 +215,12 @@ class MarkersTest(ServerTest):
             status, data = post(srv, "/api/cameras/front/image", b"x", {"Content-Type": "text/plain"})
             self.assertEqual(status, 415)
             status, data = post(srv, "/api/cameras/front/image", b"\x89PNG\r\n\x1a\n" + bytes(64))  # PNG signature, broken body
-            self.assertEqual(status, 202)
+            self.assertEqual((status, json.loads(data)["error"]), (400, "invalid_image"))
             e = await c.event("camera_error", timeout=10)
-            self.assertEqual(e["camera"], "front")
+            self.assertEqual((e["camera"], e["code"]), ("front", "invalid_image"))
             # A picture of the wrong size is refused with a clear message.
-            self.assertEqual(post(srv, "/api/cameras/front/image", grey_png(320, 240), {"Content-Type": "image/png"})[0], 202)
+            status, data = post(srv, "/api/cameras/front/image", grey_png(320, 240), {"Content-Type": "image/png"})
+            self.assertEqual((status, json.loads(data)["error"]), (400, "image_size_mismatch"))
             e = await c.event("camera_error", timeout=10)
             self.assertIn("640x480", e["message"])
             # Binary frames: operator only, then header checks.
@@ -673,6 +676,219 @@ class MarkersRecordTest(ServerTest):
 
     def tearDown(self):
         pass
+
+
+def png_bomb():
+    """A 389 KB PNG declaring 20000x20000 grey pixels (400 MB when decoded), every CRC right."""
+    def chunk(kind, payload):
+        return struct.pack(">I", len(payload)) + kind + payload + struct.pack(">I", zlib.crc32(kind + payload) & 0xFFFFFFFF)
+    z = zlib.compressobj(9)
+    rows = bytes(20001 * 100)
+    idat = b"".join(z.compress(rows) for _ in range(200)) + z.flush()
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 20000, 20000, 8, 0, 0, 0, 0)) +
+            chunk(b"IDAT", idat) + chunk(b"IEND", b""))
+
+
+def jpeg_declaring(jpeg, width, height):
+    """`jpeg` with its frame header (SOF0/SOF2) rewritten to declare width x height."""
+    b, i = bytearray(jpeg), 2
+    while i + 9 < len(b):
+        marker, length = b[i + 1], struct.unpack(">H", b[i + 2:i + 4])[0]
+        if marker in (0xC0, 0xC1, 0xC2):
+            b[i + 5:i + 9] = struct.pack(">HH", height, width)
+            return bytes(b)
+        i += 2 + length
+    raise AssertionError("no frame header")
+
+
+def rss_kb(pid):
+    with open(f"/proc/{pid}/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    raise AssertionError("no VmRSS")
+
+
+class Http:
+    """One keep-alive HTTP connection (so that a timed request is the server's work, not a connect)."""
+
+    def __init__(self, server):
+        self.c = http.client.HTTPConnection("127.0.0.1", server.port, timeout=30)
+
+    def post(self, path, body, headers=None):
+        t0 = time.perf_counter()
+        self.c.request("POST", path, body=body, headers=headers or {})
+        r = self.c.getresponse()
+        data = r.read()
+        return r.status, json.loads(data), time.perf_counter() - t0
+
+    def close(self):
+        self.c.close()
+
+
+def camera_state(state, name):
+    return [cam for cam in state["perception"]["cameras"] if cam["name"] == name][0]
+
+
+class MarkersImagesTest(ServerTest):
+    """Hostile and broken camera images: refused by their header before any decoding, truncated
+    JPEGs and corrupt PNGs as invalid_image, the preview keeps the last good image, and one
+    camera's input does not delay another's."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.jpegs, _ = render(os.path.join(cls.tmp.name, "jpg"), "--frames", "3", "--format", "jpg")
+        cls.pngs, _ = render(os.path.join(cls.tmp.name, "png"), "--frames", "2")
+        cls.png_bomb = png_bomb()
+        cls.jpeg_bomb = jpeg_declaring(cls.jpegs[0], 20000, 20000)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def test_bombs_are_refused_by_their_header(self):
+        async def body():
+            srv = self.server
+            c = await Client.connect(srv)
+            h = Http(srv)
+            # A good image first: the server's memory after its first decode and detection is the baseline.
+            self.assertEqual(h.post("/api/cameras/front/image", self.jpegs[0])[0], 202)
+            await c.event("object_appeared", timeout=20)
+            processed0 = metric(srv, "capstack_camera_frames_processed_total")
+            rss0 = rss_kb(srv.proc.pid)
+            # Each bomb interleaved with a body of the same size that is refused by its first bytes (not an
+            # image): the difference is the server's work on the bomb's header; the rest is moving the bytes.
+            times = {}
+            for name, bomb in (("png", self.png_bomb), ("jpeg", self.jpeg_bomb)):
+                times[name], times[name + " baseline"] = [], []
+                for _ in range(5):
+                    status, answer, dt = h.post("/api/cameras/front/image", bomb)
+                    self.assertEqual((status, answer["error"]), (400, "image_too_large"), answer)
+                    self.assertIn("20000x20000", answer["message"])
+                    self.assertNotIn("OpenCV", answer["message"])
+                    times[name].append(dt)
+                    status, answer, dt = h.post("/api/cameras/front/image", b"x" * len(bomb))
+                    self.assertEqual((status, answer["error"]), (400, "invalid_image"))
+                    times[name + " baseline"].append(dt)
+            e = await c.event("camera_error", timeout=10)
+            self.assertEqual((e["camera"], e["code"]), ("front", "image_too_large"))
+            rss1 = rss_kb(srv.proc.pid)
+            median = {k: sorted(v)[len(v) // 2] for k, v in times.items()}
+            print(f"\n[ markers ] bombs refused, median round trip (ms): " +
+                  ", ".join(f"{k} {v * 1e3:.2f}" for k, v in median.items()) +
+                  f"; server RSS {rss0} -> {rss1} kB", file=sys.stderr)
+            for name in ("png", "jpeg"):
+                self.assertLess(median[name] - median[name + " baseline"], 0.010, f"{name}: the header check")
+            self.assertLess(median["jpeg"], 0.010, "the JPEG bomb (its bytes are few): the whole round trip")
+            self.assertLess(rss1 - rss0, 20 * 1024, "memory stays flat (a decode would take 400 MB)")
+            self.assertEqual(metric(srv, "capstack_camera_frames_processed_total"), processed0, "nothing was decoded")
+            # The camera's size is checked the same way, and over the WebSocket too.
+            status, answer, _ = h.post("/api/cameras/front/image", grey_png(320, 240))
+            self.assertEqual((status, answer["error"]), (400, "image_size_mismatch"))
+            self.assertIn("the image is 320x240, the camera is configured for 640x480", answer["message"])
+            e = await c.event("camera_error", timeout=10)
+            self.assertEqual(e["code"], "image_size_mismatch")
+            self.assertEqual((await c.call({"type": "take_operator", "id": "op"}))["type"], "ack")
+            await c.send(image_frame("front", self.jpeg_bomb, id_="bomb"))
+            self.assertEqual((await c.reply("bomb"))["code"], "image_too_large")
+            # A good image clears the camera's error.
+            self.assertEqual(h.post("/api/cameras/front/image", self.jpegs[1])[0], 202)
+            deadline = time.time() + 20
+            while camera_state(await c.fresh_state(), "front")["error"] is not None:
+                self.assertLess(time.time(), deadline, "the error clears")
+                await asyncio.sleep(0.05)
+            h.close()
+            await c.close()
+        self.run_async(body())
+
+    def test_broken_images_are_invalid_and_the_preview_keeps_the_last_good_one(self):
+        async def body():
+            srv = self.server
+            c = await Client.connect(srv)
+            h = Http(srv)
+            good = self.jpegs[0]
+            self.assertEqual(h.post("/api/cameras/front/image", good)[0], 202)
+            await c.event("object_appeared", timeout=20)
+            for fraction in (0.5, 0.9):
+                cut = self.jpegs[1][:int(len(self.jpegs[1]) * fraction)]
+                status, answer, _ = h.post("/api/cameras/front/image", cut)
+                self.assertEqual(status, 202, answer)  # its header is fine: decoding finds the damage
+                e = await c.event("camera_error", timeout=10)
+                self.assertEqual((e["camera"], e["code"]), ("front", "invalid_image"), e)
+                self.assertIn("Premature end of JPEG file", e["message"])
+                status, ctype, data = srv.get("/api/cameras/front/image")
+                self.assertEqual((status, ctype), (200, "image/jpeg"))
+                self.assertEqual(data, good, f"the preview is still the last good image after a JPEG cut at {fraction:.0%}")
+                self.assertEqual(h.post("/api/cameras/front/image", good)[0], 202)  # good again: the next error is an event again
+                deadline = time.time() + 20
+                while camera_state(await c.fresh_state(), "front")["error"] is not None:
+                    self.assertLess(time.time(), deadline)
+                    await asyncio.sleep(0.05)
+            # Broken PNGs are refused by their chunks at once.
+            png = self.pngs[0]
+            status, answer, _ = h.post("/api/cameras/front/image", png[:len(png) // 2])
+            self.assertEqual((status, answer["error"]), (400, "invalid_image"))
+            self.assertIn("truncated PNG", answer["message"])
+            flipped = bytearray(png)
+            flipped[len(png) // 2] ^= 0x10
+            status, answer, _ = h.post("/api/cameras/front/image", bytes(flipped))
+            self.assertEqual((status, answer["error"]), (400, "invalid_image"))
+            self.assertIn("CRC error in chunk IDAT", answer["message"])
+            self.assertEqual(srv.get("/api/cameras/front/image")[2], good)
+            h.close()
+            await c.close()
+        self.run_async(body())
+
+    def test_one_camera_does_not_delay_another(self):
+        async def body():
+            srv = self.server
+            c = await Client.connect(srv)
+            stop = threading.Event()
+            fed = {"bombs": 0, "broken": 0, "good": 0}
+
+            def feed_a():  # camera front: bombs, truncated JPEGs and good frames, as fast as they are taken
+                a = Http(srv)
+                k = 0
+                while not stop.is_set():
+                    kind = ("bombs", "broken", "good")[k % 3]
+                    image = {"bombs": self.png_bomb if k % 2 else self.jpeg_bomb, "broken": self.jpegs[2][:len(self.jpegs[2]) // 2],
+                             "good": self.jpegs[k % 2]}[kind]
+                    a.post("/api/cameras/front/image", image)
+                    fed[kind] += 1
+                    k += 1
+                a.close()
+
+            async def latencies(n):
+                b = Http(srv)
+                out = []
+                for k in range(n):
+                    before = camera_state(await c.fresh_state(), "head")["frames"]
+                    t0 = time.perf_counter()
+                    self.assertEqual(b.post("/api/cameras/head/image", self.jpegs[k % 2])[0], 202)
+                    while camera_state(c.state, "head")["frames"] <= before:
+                        self.assertLess(time.perf_counter() - t0, 10, "camera head's image is processed")
+                        await asyncio.sleep(0.002)
+                    out.append(time.perf_counter() - t0)
+                b.close()
+                return out
+
+            quiet = await latencies(5)
+            feeder = threading.Thread(target=feed_a)
+            feeder.start()
+            try:
+                await asyncio.sleep(0.5)
+                loaded = await latencies(10)
+            finally:
+                stop.set()
+                feeder.join()
+            print(f"\n[ markers ] camera head: post -> processed (in the state stream) {max(quiet) * 1e3:.0f} ms alone, "
+                  f"median {sorted(loaded)[len(loaded) // 2] * 1e3:.0f} ms / worst {max(loaded) * 1e3:.0f} ms while front "
+                  f"was fed {fed}", file=sys.stderr)
+            self.assertGreater(fed["bombs"] + fed["broken"] + fed["good"], 10)
+            self.assertLess(max(loaded), 0.5, "the documented bound (docs/markers.md)")
+            await c.close()
+        self.run_async(body())
 
 
 if __name__ == "__main__":

@@ -1,5 +1,8 @@
 // AprilTag detection on real photos with reference corners (../shared/data/apriltag/, from the
-// AprilTag project's own tests): every reference tag is found with its id, corners within 0.2 px.
+// AprilTag project's own tests): every reference tag is found with its id, corners within 0.2 px
+// at the reference's settings and within 0.5 px at capstack's defaults for the image's size
+// (decoded the way the server decodes camera images).
+#include "capstack/perception/image_decoder.hpp"
 #include "capstack/perception/tag_detector.hpp"
 
 #include "test_paths.hpp"
@@ -47,12 +50,16 @@ double cornerError(const Reference& r, const TagDetection& d) {
   return e;
 }
 
-void checkPhoto(const std::string& stem) {
+void checkPhoto(const std::string& stem, const DetectorConfig* given, double tolerance) {
   CAPSTACK_REQUIRE_SHARED(jpg, "data/apriltag/" + stem + ".jpg");
   CAPSTACK_REQUIRE_SHARED(txt, "data/apriltag/" + stem + ".txt");
   const std::vector<Reference> refs = readReference(txt);
   ASSERT_FALSE(refs.empty()) << txt;
-  const cv::Mat grey = cv::imread(jpg, cv::IMREAD_GRAYSCALE);
+  std::ostringstream read;
+  read << std::ifstream(jpg, std::ios::binary).rdbuf();
+  const std::string bytes = read.str();
+  cv::Mat grey;
+  decodeGrey(bytes, parseImageHeader(bytes), grey);
   ASSERT_FALSE(grey.empty()) << jpg;
   // The reference's settings: full resolution quads, no edge refinement, every decode kept.
   DetectorConfig cfg;
@@ -60,6 +67,8 @@ void checkPhoto(const std::string& stem) {
   cfg.refine_edges = false;
   cfg.min_margin = 0.0;
   cfg.max_hamming = 2;
+  if (given) cfg = *given;
+  const DetectorConfig resolved = resolveDetectorConfig(cfg, grey.cols, grey.rows);
   TagDetector det(cfg);
   std::vector<TagDetection> found;
   det.detect(grey, found);
@@ -79,13 +88,21 @@ void checkPhoto(const std::string& stem) {
       }
     ASSERT_LT(best, 1e9) << "tag " << r.id << " at (" << r.c[0][0] << ", " << r.c[0][1] << ") not found in " << stem;
     used[bi] = true;
-    EXPECT_LT(best, 0.2) << "tag " << r.id << " at (" << r.c[0][0] << ", " << r.c[0][1] << ") in " << stem;
+    EXPECT_LT(best, tolerance) << "tag " << r.id << " at (" << r.c[0][0] << ", " << r.c[0][1] << ") in " << stem;
     worst = std::max(worst, best);
   }
-  std::printf("[ photo    ] %s: %zu tags, worst corner difference %.3f px\n", stem.c_str(), refs.size(), worst);
+  std::printf("[ photo    ] %s (%dx%d, decimate %.1f, refine_edges %d): %zu tags, worst corner difference %.3f px\n",
+              stem.c_str(), grey.cols, grey.rows, *resolved.decimate, *resolved.refine_edges ? 1 : 0, refs.size(), worst);
 }
 
 }  // namespace
 
-TEST(MarkersPhotos, NasaKennedy33369213973) { checkPhoto("33369213973_9d9bb4cc96_c"); }
-TEST(MarkersPhotos, NasaKennedy34139872896) { checkPhoto("34139872896_defdb2f8d9_c"); }
+TEST(MarkersPhotos, NasaKennedy33369213973) { checkPhoto("33369213973_9d9bb4cc96_c", nullptr, 0.2); }
+TEST(MarkersPhotos, NasaKennedy34139872896) { checkPhoto("34139872896_defdb2f8d9_c", nullptr, 0.2); }
+
+// capstack's defaults (DetectorConfig{}: max_hamming 1, min_margin 20, decimation and edge
+// refinement from the image size). Decimation 2 used to be the default and finds 9 of the 12
+// and 7 of the 10 tags.
+const DetectorConfig kDefaults;
+TEST(MarkersPhotos, DefaultsNasaKennedy33369213973) { checkPhoto("33369213973_9d9bb4cc96_c", &kDefaults, 0.5); }
+TEST(MarkersPhotos, DefaultsNasaKennedy34139872896) { checkPhoto("34139872896_defdb2f8d9_c", &kDefaults, 0.5); }

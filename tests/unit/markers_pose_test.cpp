@@ -48,6 +48,9 @@ PerceptionConfig config() {
   PerceptionConfig c;
   c.cameras.push_back(testCamera());
   c.default_tag_size = kTag;
+  // The settings the accuracy table of docs/markers.md is measured with (the default for 640x480
+  // is decimation 1 without edge refinement: see docs/markers.md, "Detector settings").
+  c.detector.decimate = 2.0;
   return c;
 }
 

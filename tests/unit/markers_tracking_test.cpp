@@ -114,6 +114,12 @@ TEST(MarkersTracking, ConfigurationErrorsNameTheField) {
   EXPECT_THAT(errorOf({{"cameras", {linked}}}, s.model), HasSubstr("unknown link 'no_link'"));
   EXPECT_THAT(errorOf({{"detector", {{"family", "tag99"}}}}, s.model), HasSubstr("unknown tag family 'tag99'"));
   EXPECT_THAT(errorOf({{"detector", {{"decimate", 0.5}}}}, s.model), HasSubstr("perception.detector.decimate"));
+  EXPECT_THAT(errorOf({{"detector", {{"decimate", 1.7}}}}, s.model), HasSubstr("must be 1, 1.5 or an integer"));
+  EXPECT_THAT(errorOf({{"detector", {{"min_tag_pixels", 2}}}}, s.model), HasSubstr("perception.detector.min_tag_pixels"));
+  json small = cam;
+  small["min_tag_pixels"] = 1;
+  EXPECT_THAT(errorOf({{"cameras", {small}}}, s.model), HasSubstr("perception.cameras.c.min_tag_pixels"));
+  EXPECT_THAT(errorOf({{"cameras", {cam}}, {"max_image_pixels", 1000}}, s.model), HasSubstr("over perception.max_image_pixels"));
   EXPECT_THAT(errorOf({{"objects", {{{"name", "x"}, {"tag", 1}, {"role", "gaze"}}}}}, s.model), HasSubstr("needs 'gaze_task'"));
   EXPECT_THAT(errorOf({{"objects", {{{"name", "x"}, {"tag", 1}, {"role", "fly"}}}}}, s.model), HasSubstr("unknown role 'fly'"));
   EXPECT_THAT(errorOf({{"objects", {{{"name", "x"}, {"tag", 1}}, {{"name", "y"}, {"tag", 1}}}}}, s.model), HasSubstr("tag 1 is mapped twice"));

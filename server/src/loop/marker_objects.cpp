@@ -76,7 +76,7 @@ void ControlLoop::applyMarkers(const MarkerFrame& f, Clock::time_point now) {
   cs.tag_count = 0;
   if (cs.error != f.error) {
     cs.error = f.error;
-    if (!f.error.empty()) event({{"event", "camera_error"}, {"camera", f.camera}, {"message", f.error}});
+    if (!f.error.empty()) event({{"event", "camera_error"}, {"camera", f.camera}, {"code", f.error_code}, {"message", f.error}});
   }
   if (!f.error.empty()) return;
   // A link camera is where the link is now; for frames a few milliseconds old that is close enough.

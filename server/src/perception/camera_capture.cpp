@@ -42,7 +42,7 @@ bool CameraCapture::start() {
   if (!impl_->capture.isOpened()) {
     const std::string message = "--camera: cannot open '" + source_ + "' (no such device or file, or not a video OpenCV can read)";
     std::fprintf(stderr, "capstack-server: %s; running without it\n", message.c_str());
-    worker_.reportError(camera_, message);
+    worker_.reportError(camera_, "capture_error", message);
     return false;
   }
   impl_->is_file = !device;
@@ -71,7 +71,7 @@ void CameraCapture::run() {
     try {
       ok = impl_->capture.read(frame) && !frame.empty();
     } catch (const std::exception& e) {
-      worker_.reportError(camera_, "--camera '" + source_ + "': " + e.what());
+      worker_.reportError(camera_, "capture_error", "--camera '" + source_ + "': " + e.what());
     }
     if (!ok) {
       std::printf("capstack-server: --camera '%s': end of stream after %llu frames\n", source_.c_str(),

@@ -31,6 +31,7 @@ struct MarkerFrame {
   int width = 0, height = 0;
   double detect_seconds = 0.0;  // detection + pose
   std::string error;            // non-empty: the frame could not be used (undecodable, wrong size)
+  std::string error_code;       // with error: invalid_image, image_too_large, image_size_mismatch, capture_error
   std::vector<MarkerTag> tags;
 };
 

@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,7 @@ struct CameraConfig {
   std::string name;
   int width = 640, height = 480;     // expected image size [px]; other sizes are rejected
   Intrinsics K;
+  std::optional<double> min_tag_pixels;  // this camera's smallest tag [px], over the detector's
   std::vector<double> distortion;    // OpenCV order k1 k2 p1 p2 [k3 [k4 k5 k6]]; empty: none
   std::string link;                  // empty: fixed in the world frame
   int link_index = -1;               // resolved against the robot model

@@ -2,13 +2,15 @@
 // One camera frame in, tag poses out: detection, pose per tag (with the previous pose of the same
 // tag in the same camera deciding planar ambiguities) and the object map. Everything here is in
 // the camera frame; the caller moves results to the world with the camera's pose at capture time.
-// Not thread-safe: one pipeline per worker thread.
+// Not thread-safe: one pipeline per worker thread. Each camera gets its own detector, with the
+// settings resolved for its image size (PerceptionConfig::detectorFor).
 
 #include "capstack/perception/perception_config.hpp"
 #include "capstack/perception/tag_detector.hpp"
 #include "capstack/perception/tag_pose.hpp"
 
 #include <map>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -45,7 +47,7 @@ class MarkerPipeline {
     double seen = 0.0;
   };
   const PerceptionConfig& config_;
-  TagDetector detector_;
+  std::map<std::string, std::unique_ptr<TagDetector>> detectors_;  // per camera (its size and min_tag_pixels), made at first use
   std::vector<TagDetection> detections_;
   std::map<std::pair<std::string, int>, Previous> previous_;
 };

@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include <cstdint>
 #include <map>
 #include <optional>
 #include <string>
@@ -47,10 +48,13 @@ struct PerceptionConfig {
   PoseOptions pose;
   double max_reprojection_error = 3.0;  // [px] detections fitting worse are ignored
   bool ignore_unknown_tags = false;     // true: tags not in the object map are not reported
+  std::int64_t max_image_pixels = std::int64_t{1} << 24;  // images declaring more are refused undecoded
 
   double tagSize(int id) const;
   const CameraConfig* camera(const std::string& name) const;
   const ObjectSpec* objectForTag(int id) const;
+  // The detector settings for `camera`'s images (its min_tag_pixels, then resolveDetectorConfig).
+  DetectorConfig detectorFor(const CameraConfig& camera) const;
   bool empty() const { return cameras.empty(); }
 };
 
