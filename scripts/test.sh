@@ -29,5 +29,5 @@ node --test "$root/tests/foxglove/foxglove.test.mjs"
 "$root/scripts/setup.sh" asan
 ctest --preset asan -j "$jobs"
 
-# Bounded fuzz run of the server's command parser (clang, libFuzzer + ASan + UBSan).
+# Bounded fuzz run (60 s in all) of the command parser and the camera-image parser (clang, libFuzzer + ASan + UBSan).
 "$root/tests/fuzz/run_fuzz.sh" 60
