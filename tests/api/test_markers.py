@@ -886,7 +886,8 @@ class MarkersImagesTest(ServerTest):
                   f"median {sorted(loaded)[len(loaded) // 2] * 1e3:.0f} ms / worst {max(loaded) * 1e3:.0f} ms while front "
                   f"was fed {fed}", file=sys.stderr)
             self.assertGreater(fed["bombs"] + fed["broken"] + fed["good"], 10)
-            self.assertLess(max(loaded), 0.5, "the documented bound (docs/markers.md)")
+            # The documented bound (docs/markers.md); the ASan build (scripts/test.sh sets ASAN_OPTIONS) detects ~5x slower.
+            self.assertLess(max(loaded), 2.0 if "ASAN_OPTIONS" in os.environ else 0.5)
             await c.close()
         self.run_async(body())
 
