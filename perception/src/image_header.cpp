@@ -30,14 +30,14 @@ ImageHeader parsePng(const unsigned char* b, std::size_t n) {
   std::size_t at = kPngSignature.size();
   bool ihdr = false, idat = false;
   for (int index = 0;; ++index) {
-    if (n - at < 12) {
+    if (n - at < 12)
       invalid("truncated PNG: " + std::to_string(n - at) + " bytes at byte " + std::to_string(at) +
               " where a chunk or IEND should be");
-    }
     const std::uint32_t length = be32(b + at);
     const unsigned char* type = b + at + 4;
-    const std::string name = chunkTypeValid(type) ? std::string(reinterpret_cast<const char*>(type), 4) : std::string("?");
-    if (name == "?") invalid("corrupt PNG: chunk " + std::to_string(index) + " at byte " + std::to_string(at) + " has no valid type");
+    if (!chunkTypeValid(type))
+      invalid("corrupt PNG: chunk " + std::to_string(index) + " at byte " + std::to_string(at) + " has no valid type");
+    const std::string name(reinterpret_cast<const char*>(type), 4);
     if (length > 0x7FFFFFFFu || length > n - at - 12)
       invalid("truncated PNG: chunk " + name + " at byte " + std::to_string(at) + " declares " + std::to_string(length) +
               " bytes, " + std::to_string(n - at - 12) + " follow");
