@@ -1,11 +1,17 @@
 // Capsule-capsule closest points: capstack's analytic kernel vs fcl::distance on the same
 // 100 000 random pairs (radius 0.02-0.1 m, segment 0.1-0.4 m, centres in a 1 m cube, fixed
 // seed). FCL gets precomputed CollisionObjects, one reused request, result.clear() per query.
-// Reports ns_per_pair for each and prints "ratio fcl/capstack" at the end.
+// capstack runs as single calls and through each batched layout (SIMD lanes over pairs):
+//   batch     arrays a[i], b[i] of capsules                (closest_points_capsule_capsule_batch)
+//   pairs     one capsule array + index pairs              (closest_points_capsule_pairs)
+//   prepared  prepared segments + PreparedPairRef, as the collision matrix calls it
+//             (segments prepared once outside the loop, like FCL's objects)
+// Reports ns_per_pair for each and prints "ratio fcl/<variant>" (and batch over single) at the end.
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fcl/geometry/shape/capsule.h>
 #include <fcl/narrowphase/collision_object.h>
@@ -14,8 +20,10 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "capstack/geometry/capsule_batch.hpp"
 #include "capstack/geometry/capsule_distance.hpp"
 
 namespace cg = capstack::geometry;
@@ -94,6 +102,44 @@ void BM_capstack_capsule_capsule_batch(benchmark::State& state) {
   set_counters(state);
 }
 
+// All 2 * kPairs capsules in one array, pair i = (i, kPairs + i).
+void BM_capstack_capsule_pairs_batch(benchmark::State& state) {
+  const Data& d = data();
+  std::vector<cg::CapsuleSegment> all(d.a);
+  all.insert(all.end(), d.b.begin(), d.b.end());
+  std::vector<cg::CapsulePairIndex> pairs(kPairs);
+  for (std::size_t i = 0; i < kPairs; ++i)
+    pairs[i] = {static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(kPairs + i)};
+  std::vector<cg::SignedDistancePair> out(kPairs);
+  for (auto _ : state) {
+    cg::closest_points_capsule_pairs(all, pairs, out);
+    benchmark::DoNotOptimize(out.data());
+    benchmark::ClobberMemory();
+  }
+  set_counters(state);
+}
+
+void BM_capstack_prepared_pairs_batch(benchmark::State& state) {
+  const Data& d = data();
+  std::vector<cg::PreparedSegment> segments;
+  std::vector<double> radii;
+  for (const auto* side : {&d.a, &d.b})
+    for (const cg::CapsuleSegment& c : *side) {
+      segments.push_back(cg::prepare_segment(c.p0.data(), c.p1.data()));
+      radii.push_back(c.radius);
+    }
+  std::vector<cg::SignedDistancePair> out(kPairs);
+  std::vector<cg::PreparedPairRef> refs(kPairs);
+  for (std::size_t i = 0; i < kPairs; ++i)
+    refs[i] = {static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(kPairs + i), &out[i], nullptr};
+  for (auto _ : state) {
+    cg::closest_points_prepared_capsule_pairs(segments, radii, refs);
+    benchmark::DoNotOptimize(out.data());
+    benchmark::ClobberMemory();
+  }
+  set_counters(state);
+}
+
 void BM_fcl_capsule_capsule(benchmark::State& state) {
   const Data& d = data();
   const fcl::DistanceRequestd request(true);  // nearest points, like capstack computes
@@ -112,6 +158,8 @@ void BM_fcl_capsule_capsule(benchmark::State& state) {
 
 BENCHMARK(BM_capstack_capsule_capsule)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_capstack_capsule_capsule_batch)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_capstack_capsule_pairs_batch)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_capstack_prepared_pairs_batch)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_fcl_capsule_capsule)->Unit(benchmark::kMillisecond);
 
 class RecordingReporter : public benchmark::ConsoleReporter {
@@ -157,14 +205,19 @@ int main(int argc, char** argv) {
   benchmark::RunSpecifiedBenchmarks(&reporter);
   benchmark::Shutdown();
   const auto& m = reporter.ns_per_pair;
-  const auto ours = m.find("BM_capstack_capsule_capsule");
-  const auto batch = m.find("BM_capstack_capsule_capsule_batch");
   const auto fcl_it = m.find("BM_fcl_capsule_capsule");
-  if (ours != m.end() && fcl_it != m.end()) {
-    std::printf("ns/pair: capstack %.2f, capstack batch %.2f, fcl %.2f\n", ours->second,
-                batch != m.end() ? batch->second : 0.0, fcl_it->second);
-    std::printf("ratio fcl/capstack = %.2f\n", fcl_it->second / ours->second);
-    if (batch != m.end()) std::printf("ratio fcl/capstack_batch = %.2f\n", fcl_it->second / batch->second);
+  const auto single = m.find("BM_capstack_capsule_capsule");
+  const std::pair<const char*, const char*> variants[] = {{"capstack", "BM_capstack_capsule_capsule"},
+                                                          {"capstack_batch", "BM_capstack_capsule_capsule_batch"},
+                                                          {"capstack_pairs", "BM_capstack_capsule_pairs_batch"},
+                                                          {"capstack_prepared", "BM_capstack_prepared_pairs_batch"}};
+  for (const auto& [label, name] : variants) {
+    const auto it = m.find(name);
+    if (it == m.end()) continue;
+    std::printf("ns/pair %s = %.2f\n", label, it->second);
+    if (fcl_it != m.end()) std::printf("ratio fcl/%s = %.2f\n", label, fcl_it->second / it->second);
+    if (single != m.end() && it != single) std::printf("ratio capstack/%s = %.2f  (single call over batch)\n", label, single->second / it->second);
   }
+  if (fcl_it != m.end()) std::printf("ns/pair fcl = %.2f\n", fcl_it->second);
   return 0;
 }

@@ -5,3 +5,6 @@ target_include_directories(capstack_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/incl
 target_link_libraries(capstack_core
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE capstack_warnings fcl urdfdom::urdfdom_model tinyxml2::tinyxml2)
+# The batched capsule kernel takes four square roots at once; with errno semantics GCC keeps them
+# scalar (sqrt results are correctly rounded either way).
+set_source_files_properties(src/geometry/capsule_batch.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)

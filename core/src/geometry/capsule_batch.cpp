@@ -1,15 +1,13 @@
 #include "capstack/geometry/capsule_batch.hpp"
 
+#include <cassert>
 #include <cmath>
 #include <cstring>
 
 namespace capstack::geometry {
 namespace {
 
-void scalarPair(std::span<const PreparedSegment> segments, std::span<const double> radii, const PreparedPairRef& p) noexcept {
-  const Eigen::Vector3d hint = p.hint != nullptr ? *p.hint : Eigen::Vector3d::Zero();
-  *p.out = closest_points_capsule_capsule(segments[p.a], radii[p.a], segments[p.b], radii[p.b], hint);
-}
+const Eigen::Vector3d kNoHint = Eigen::Vector3d::Zero();
 
 #if defined(__GNUC__)
 
@@ -36,97 +34,182 @@ inline v4d dot(const V3& a, const V3& b) noexcept { return a.x * b.x + a.y * b.y
 inline V3 cross(const V3& a, const V3& b) noexcept {
   return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
+inline V3 sub(const V3& a, const V3& b) noexcept { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 
-inline v4d load(const double* p) noexcept {
-  v4d v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
+// One value per lane, read straight into a register (no round trip through memory).
+template <class F>
+__attribute__((always_inline)) inline v4d gather(const F& f) noexcept {
+  return v4d{f(0), f(1), f(2), f(3)};
 }
 
-// Lanes [0, count) of `block` in general position; the others are flagged for the scalar kernel.
-// Inputs are gathered into plain arrays and loaded whole (inserting lanes one by one would go
-// through memory for every element); results are stored whole and scattered from arrays.
-__attribute__((always_inline)) inline void vectorBlock(std::span<const PreparedSegment> segments, std::span<const double> radii,
-                                                      const PreparedPairRef* block, int count) noexcept {
-  enum { PAx, PAy, PAz, DAx, DAy, DAz, PBx, PBy, PBz, DBx, DBy, DBz, AA, CC, IA, IC, RA, RB, kIn };
-  alignas(32) double in[kIn][kLanes];
-  for (int l = 0; l < kLanes; ++l) {
-    const PreparedPairRef& p = block[l < count ? l : count - 1];
-    const PreparedSegment& A = segments[p.a];
-    const PreparedSegment& B = segments[p.b];
-    for (int i = 0; i < 3; ++i) {
-      in[PAx + i][l] = A.p[i];
-      in[DAx + i][l] = A.d[i];
-      in[PBx + i][l] = B.p[i];
-      in[DBx + i][l] = B.d[i];
-    }
-    in[AA][l] = A.dd, in[CC][l] = B.dd, in[IA][l] = A.inv_dd, in[IC][l] = B.inv_dd;
-    in[RA][l] = radii[p.a], in[RB][l] = radii[p.b];
-  }
-  const V3 pA{load(in[PAx]), load(in[PAy]), load(in[PAz])};
-  const V3 dA{load(in[DAx]), load(in[DAy]), load(in[DAz])};
-  const V3 pB{load(in[PBx]), load(in[PBy]), load(in[PBz])};
-  const V3 dB{load(in[DBx]), load(in[DBy]), load(in[DBz])};
-  const v4d a = load(in[AA]), c = load(in[CC]), inv_a = load(in[IA]), inv_c = load(in[IC]);
-  const v4d rA = load(in[RA]), rB = load(in[RB]);
-  // The general branch of closest_points_segment_segment(), formula by formula.
-  const V3 r{pA.x - pB.x, pA.y - pB.y, pA.z - pB.z};
-  const v4d d = dot(dA, r);
-  const v4d e = dot(dB, r);
-  const v4d b = dot(dA, dB);
-  const V3 n = cross(dA, dB);
+// Four pairs side by side, as prepare_segment() would have them.
+struct Lanes {
+  V3 pA, dA, pB, dB;
+  v4d a, c, inv_a, inv_c, rA, rB;
+};
+
+__attribute__((always_inline)) inline Lanes fromPrepared(const PreparedSegment* const* A, const PreparedSegment* const* B,
+                                                        const double* rA, const double* rB) noexcept {
+  Lanes in;
+  in.pA = {gather([&](int l) { return A[l]->p[0]; }), gather([&](int l) { return A[l]->p[1]; }),
+           gather([&](int l) { return A[l]->p[2]; })};
+  in.dA = {gather([&](int l) { return A[l]->d[0]; }), gather([&](int l) { return A[l]->d[1]; }),
+           gather([&](int l) { return A[l]->d[2]; })};
+  in.pB = {gather([&](int l) { return B[l]->p[0]; }), gather([&](int l) { return B[l]->p[1]; }),
+           gather([&](int l) { return B[l]->p[2]; })};
+  in.dB = {gather([&](int l) { return B[l]->d[0]; }), gather([&](int l) { return B[l]->d[1]; }),
+           gather([&](int l) { return B[l]->d[2]; })};
+  in.a = gather([&](int l) { return A[l]->dd; });
+  in.c = gather([&](int l) { return B[l]->dd; });
+  in.inv_a = gather([&](int l) { return A[l]->inv_dd; });
+  in.inv_c = gather([&](int l) { return B[l]->inv_dd; });
+  in.rA = gather([&](int l) { return rA[l]; });
+  in.rB = gather([&](int l) { return rB[l]; });
+  return in;
+}
+
+// prepare_segment() across lanes: the same operations, so the same bits.
+__attribute__((always_inline)) inline v4d inverseOrZero(v4d dd) noexcept {
+  const v4d min = {detail::kMinSquaredLength, detail::kMinSquaredLength, detail::kMinSquaredLength,
+                   detail::kMinSquaredLength};
+  const v4d zero = {0.0, 0.0, 0.0, 0.0};
+  return dd > min ? 1.0 / dd : zero;
+}
+
+__attribute__((always_inline)) inline Lanes fromCapsules(const CapsuleSegment* const* A, const CapsuleSegment* const* B) noexcept {
+  Lanes in;
+  in.pA = {gather([&](int l) { return A[l]->p0.x(); }), gather([&](int l) { return A[l]->p0.y(); }),
+           gather([&](int l) { return A[l]->p0.z(); })};
+  const V3 qA{gather([&](int l) { return A[l]->p1.x(); }), gather([&](int l) { return A[l]->p1.y(); }),
+              gather([&](int l) { return A[l]->p1.z(); })};
+  in.pB = {gather([&](int l) { return B[l]->p0.x(); }), gather([&](int l) { return B[l]->p0.y(); }),
+           gather([&](int l) { return B[l]->p0.z(); })};
+  const V3 qB{gather([&](int l) { return B[l]->p1.x(); }), gather([&](int l) { return B[l]->p1.y(); }),
+              gather([&](int l) { return B[l]->p1.z(); })};
+  in.dA = sub(qA, in.pA);
+  in.dB = sub(qB, in.pB);
+  in.a = dot(in.dA, in.dA);
+  in.c = dot(in.dB, in.dB);
+  in.inv_a = inverseOrZero(in.a);
+  in.inv_c = inverseOrZero(in.c);
+  in.rA = gather([&](int l) { return A[l]->radius; });
+  in.rB = gather([&](int l) { return B[l]->radius; });
+  return in;
+}
+
+enum { NX, NY, NZ, WAx, WAy, WAz, WBx, WBy, WBz, DIST, SS, TT, kOut };
+struct LaneResults {
+  alignas(32) double v[kOut][kLanes];
+  alignas(32) long long general[kLanes];  // nonzero: the lane is in general position, v holds its result
+};
+
+// The general branch of closest_points_segment_segment() and finish_capsule_pair(), formula by
+// formula (no FMA in either target: the same roundings as the scalar kernel).
+__attribute__((always_inline)) inline void solve(const Lanes& in, LaneResults& res) noexcept {
+  const V3 r = sub(in.pA, in.pB);
+  const v4d d = dot(in.dA, r);
+  const v4d e = dot(in.dB, r);
+  const v4d b = dot(in.dA, in.dB);
+  const V3 n = cross(in.dA, in.dB);
   const v4d nn = dot(n, n);
-  const v4d ac = a * c;
-  const V3 w = cross(dB, r);
+  const V3 w = cross(in.dB, r);
   const v4d s0 = clamp01(dot(w, n) / nn);
-  const v4d t = clamp01((e + b * s0) * inv_c);
-  const v4d s = clamp01((b * t - d) * inv_a);
-  const V3 v{r.x + s * dA.x - t * dB.x, r.y + s * dA.y - t * dB.y, r.z + s * dA.z - t * dB.z};
-  alignas(32) double vv[kLanes];
-  const v4d vv4 = dot(v, v);
-  std::memcpy(vv, &vv4, sizeof vv);
-  for (double& x : vv) x = std::sqrt(x);
-  const v4d dist = load(vv);
-  // finish_capsule_pair(): the normal along the connecting vector when it is long enough.
-  const v4d scale2 = dot(r, r) + a + c;
+  const v4d t = clamp01((e + b * s0) * in.inv_c);
+  const v4d s = clamp01((b * t - d) * in.inv_a);
+  const V3 v{r.x + s * in.dA.x - t * in.dB.x, r.y + s * in.dA.y - t * in.dB.y, r.z + s * in.dA.z - t * in.dB.z};
+  const v4d vv = dot(v, v);
+  // The file is compiled without errno for math (CMakeLists): these become one vector sqrt.
+  v4d dist;
+  for (int l = 0; l < kLanes; ++l) dist[l] = std::sqrt(vv[l]);
+  const v4d scale2 = dot(r, r) + in.a + in.c;
   const v4d inv = 1.0 / dist;
   const V3 nh{v.x * inv, v.y * inv, v.z * inv};
-  const V3 cA{pA.x + s * dA.x, pA.y + s * dA.y, pA.z + s * dA.z};
-  const V3 cB{pB.x + t * dB.x, pB.y + t * dB.y, pB.z + t * dB.z};
-  enum { NX, NY, NZ, WAx, WAy, WAz, WBx, WBy, WBz, DIST, SS, TT, kOut };
-  alignas(32) double out[kOut][kLanes];
-  const v4d results[kOut] = {nh.x, nh.y, nh.z, cA.x - rA * nh.x, cA.y - rA * nh.y, cA.z - rA * nh.z,
-                             cB.x + rB * nh.x, cB.y + rB * nh.y, cB.z + rB * nh.z, dist - rA - rB, s, t};
-  std::memcpy(out, results, sizeof out);
-  const auto mask = (a > detail::kMinSquaredLength) & (c > detail::kMinSquaredLength) &
-                    (nn > detail::kAccurateCrossSine2 * ac) &
-                    (dist * dist > kNormalTolerance * kNormalTolerance * scale2);
-  for (int l = 0; l < count; ++l) {
-    const PreparedPairRef& p = block[l];
-    if (mask[l] == 0) {
-      scalarPair(segments, radii, p);
-      continue;
-    }
-    SignedDistancePair& o = *p.out;
-    o.nhat_BA_W = {out[NX][l], out[NY][l], out[NZ][l]};
-    o.p_WA = {out[WAx][l], out[WAy][l], out[WAz][l]};
-    o.p_WB = {out[WBx][l], out[WBy][l], out[WBz][l]};
-    o.distance = out[DIST][l];
-    o.s = out[SS][l];
-    o.t = out[TT][l];
-    o.normal_well_defined = true;
-  }
+  const v4d results[kOut] = {nh.x,
+                             nh.y,
+                             nh.z,
+                             (in.pA.x + s * in.dA.x) - in.rA * nh.x,
+                             (in.pA.y + s * in.dA.y) - in.rA * nh.y,
+                             (in.pA.z + s * in.dA.z) - in.rA * nh.z,
+                             (in.pB.x + t * in.dB.x) + in.rB * nh.x,
+                             (in.pB.y + t * in.dB.y) + in.rB * nh.y,
+                             (in.pB.z + t * in.dB.z) + in.rB * nh.z,
+                             dist - in.rA - in.rB,
+                             s,
+                             t};
+  std::memcpy(res.v, results, sizeof res.v);
+  const auto general = (in.a > detail::kMinSquaredLength) & (in.c > detail::kMinSquaredLength) &
+                       (nn > detail::kAccurateCrossSine2 * (in.a * in.c)) &
+                       (dist * dist > kNormalTolerance * kNormalTolerance * scale2);
+  std::memcpy(res.general, &general, sizeof res.general);
 }
 
-// Compiled twice, and picked at load time: with AVX2 (four lanes in one register) where the CPU
-// has it, SSE2 otherwise. No FMA: results stay those of the scalar kernel.
-__attribute__((target_clones("avx2", "default"))) void vectorPairs(std::span<const PreparedSegment> segments,
-                                                                   std::span<const double> radii,
-                                                                   std::span<const PreparedPairRef> pairs) noexcept {
+__attribute__((always_inline)) inline void write(const LaneResults& res, int l, SignedDistancePair& o) noexcept {
+  o.nhat_BA_W = {res.v[NX][l], res.v[NY][l], res.v[NZ][l]};
+  o.p_WA = {res.v[WAx][l], res.v[WAy][l], res.v[WAz][l]};
+  o.p_WB = {res.v[WBx][l], res.v[WBy][l], res.v[WBz][l]};
+  o.distance = res.v[DIST][l];
+  o.s = res.v[SS][l];
+  o.t = res.v[TT][l];
+  o.normal_well_defined = true;
+}
+
+// Each layout is compiled twice and picked at load time: with AVX2 (four lanes in one register)
+// where the CPU has it, SSE2 otherwise. No FMA in either: results stay those of the scalar kernel.
+// A tail of fewer than four pairs repeats its last pair in the unused lanes.
+
+__attribute__((target_clones("avx2", "default"))) void preparedPairs(std::span<const PreparedSegment> segments,
+                                                                     std::span<const double> radii,
+                                                                     std::span<const PreparedPairRef> pairs) noexcept {
   const std::size_t n = pairs.size();
   for (std::size_t k = 0; k < n; k += kLanes) {
     const int count = static_cast<int>(n - k < kLanes ? n - k : kLanes);
-    vectorBlock(segments, radii, pairs.data() + k, count);
+    const PreparedPairRef* block = pairs.data() + k;
+    const PreparedSegment* A[kLanes];
+    const PreparedSegment* B[kLanes];
+    double rA[kLanes], rB[kLanes];
+    for (int l = 0; l < kLanes; ++l) {
+      const PreparedPairRef& p = block[l < count ? l : count - 1];
+      A[l] = &segments[p.a], B[l] = &segments[p.b];
+      rA[l] = radii[p.a], rB[l] = radii[p.b];
+    }
+    LaneResults res;
+    solve(fromPrepared(A, B, rA, rB), res);
+    for (int l = 0; l < count; ++l) {
+      const PreparedPairRef& p = block[l];
+      if (res.general[l] != 0) {
+        write(res, l, *p.out);
+      } else {
+        const Eigen::Vector3d hint = p.hint != nullptr ? *p.hint : kNoHint;
+        *p.out = closest_points_capsule_capsule(*A[l], rA[l], *B[l], rB[l], hint);
+      }
+    }
+  }
+}
+
+__attribute__((target_clones("avx2", "default"))) void capsulePairs(const CapsuleSegment* a, const CapsuleSegment* b,
+                                                                    std::size_t a_stride, std::size_t b_stride,
+                                                                    const CapsulePairIndex* index, std::size_t n,
+                                                                    SignedDistancePair* out,
+                                                                    const Eigen::Vector3d* hints) noexcept {
+  for (std::size_t k = 0; k < n; k += kLanes) {
+    const int count = static_cast<int>(n - k < kLanes ? n - k : kLanes);
+    const CapsuleSegment* A[kLanes];
+    const CapsuleSegment* B[kLanes];
+    for (int l = 0; l < kLanes; ++l) {
+      const std::size_t i = k + static_cast<std::size_t>(l < count ? l : count - 1);
+      A[l] = index != nullptr ? a + index[i].a : a + i * a_stride;
+      B[l] = index != nullptr ? b + index[i].b : b + i * b_stride;
+    }
+    LaneResults res;
+    solve(fromCapsules(A, B), res);
+    for (int l = 0; l < count; ++l) {
+      const std::size_t i = k + static_cast<std::size_t>(l);
+      if (res.general[l] != 0) {
+        write(res, l, out[i]);
+      } else {
+        out[i] = closest_points_capsule_capsule(*A[l], *B[l], hints != nullptr ? hints[i] : kNoHint);
+      }
+    }
   }
 }
 
@@ -137,9 +220,38 @@ __attribute__((target_clones("avx2", "default"))) void vectorPairs(std::span<con
 void closest_points_prepared_capsule_pairs(std::span<const PreparedSegment> segments, std::span<const double> radii,
                                            std::span<const PreparedPairRef> pairs) noexcept {
 #if defined(__GNUC__)
-  vectorPairs(segments, radii, pairs);
+  preparedPairs(segments, radii, pairs);
 #else
-  for (const PreparedPairRef& p : pairs) scalarPair(segments, radii, p);
+  for (const PreparedPairRef& p : pairs)
+    *p.out = closest_points_capsule_capsule(segments[p.a], radii[p.a], segments[p.b], radii[p.b],
+                                            p.hint != nullptr ? *p.hint : kNoHint);
+#endif
+}
+
+void closest_points_capsule_capsule_batch(std::span<const CapsuleSegment> a, std::span<const CapsuleSegment> b,
+                                          std::span<SignedDistancePair> out,
+                                          std::span<const Eigen::Vector3d> hints) noexcept {
+  assert(a.size() == b.size() && a.size() == out.size());
+  assert(hints.empty() || hints.size() == a.size());
+#if defined(__GNUC__)
+  capsulePairs(a.data(), b.data(), 1, 1, nullptr, out.size(), out.data(), hints.empty() ? nullptr : hints.data());
+#else
+  for (std::size_t i = 0; i < out.size(); ++i)
+    out[i] = closest_points_capsule_capsule(a[i], b[i], hints.empty() ? kNoHint : hints[i]);
+#endif
+}
+
+void closest_points_capsule_pairs(std::span<const CapsuleSegment> capsules, std::span<const CapsulePairIndex> pairs,
+                                  std::span<SignedDistancePair> out, std::span<const Eigen::Vector3d> hints) noexcept {
+  assert(out.size() == pairs.size());
+  assert(hints.empty() || hints.size() == pairs.size());
+#if defined(__GNUC__)
+  capsulePairs(capsules.data(), capsules.data(), 0, 0, pairs.data(), out.size(), out.data(),
+               hints.empty() ? nullptr : hints.data());
+#else
+  for (std::size_t k = 0; k < out.size(); ++k)
+    out[k] = closest_points_capsule_capsule(capsules[pairs[k].a], capsules[pairs[k].b],
+                                            hints.empty() ? kNoHint : hints[k]);
 #endif
 }
 

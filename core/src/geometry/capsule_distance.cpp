@@ -46,32 +46,4 @@ Eigen::Vector3d fallback_normal(const double* dA, const double* dB,
 
 }  // namespace detail
 
-void closest_points_capsule_capsule_batch(std::span<const CapsuleSegment> a,
-                                          std::span<const CapsuleSegment> b,
-                                          std::span<SignedDistancePair> out,
-                                          std::span<const Eigen::Vector3d> hints) noexcept {
-  assert(a.size() == b.size() && a.size() == out.size());
-  assert(hints.empty() || hints.size() == a.size());
-  const Eigen::Vector3d zero = Eigen::Vector3d::Zero();
-  const std::size_t n = out.size();
-  for (std::size_t i = 0; i < n; ++i) {
-    out[i] = closest_points_capsule_capsule(a[i], b[i], hints.empty() ? zero : hints[i]);
-  }
-}
-
-void closest_points_capsule_pairs(std::span<const CapsuleSegment> capsules,
-                                  std::span<const CapsulePairIndex> pairs,
-                                  std::span<SignedDistancePair> out,
-                                  std::span<const Eigen::Vector3d> hints) noexcept {
-  assert(out.size() == pairs.size());
-  assert(hints.empty() || hints.size() == pairs.size());
-  const Eigen::Vector3d zero = Eigen::Vector3d::Zero();
-  const std::size_t n = out.size();
-  for (std::size_t k = 0; k < n; ++k) {
-    assert(pairs[k].a < capsules.size() && pairs[k].b < capsules.size());
-    out[k] = closest_points_capsule_capsule(capsules[pairs[k].a], capsules[pairs[k].b],
-                                            hints.empty() ? zero : hints[k]);
-  }
-}
-
 }  // namespace capstack::geometry

@@ -55,28 +55,29 @@ Eigen::Vector3d fallback_normal(const double* dA, const double* dB,
 // Fills `out` from the centre-segment result: seg was computed for A = [a0, a0 + dA] and
 // B = [b0, b0 + dB].
 CAPSTACK_GEOMETRY_INLINE void finish_capsule_pair(const SegmentClosestPoints& seg, const double* a0,
-                                const double* dA, double rA, const double* b0, const double* dB,
-                                double rB, const Eigen::Vector3d& hint,
-                                SignedDistancePair& out) noexcept {
-  const Eigen::Map<const Eigen::Vector3d> dAv(dA);
-  const Eigen::Map<const Eigen::Vector3d> dBv(dB);
-  const Eigen::Vector3d cA = Eigen::Map<const Eigen::Vector3d>(a0) + seg.s * dAv;
-  const Eigen::Vector3d cB = Eigen::Map<const Eigen::Vector3d>(b0) + seg.t * dBv;
-  const double r[3] = {a0[0] - b0[0], a0[1] - b0[1], a0[2] - b0[2]};
-  const double scale2 = dot3(r, r) + dAv.squaredNorm() + dBv.squaredNorm();
-  if (seg.distance * seg.distance > kNormalTolerance * kNormalTolerance * scale2) {
+                                                  const double* dA, double rA, const double* b0, const double* dB,
+                                                  double rB, const Eigen::Vector3d& hint,
+                                                  SignedDistancePair& out) noexcept {
+  const double rx = a0[0] - b0[0], ry = a0[1] - b0[1], rz = a0[2] - b0[2];
+  const double scale2 = (rx * rx + ry * ry + rz * rz) + (dA[0] * dA[0] + dA[1] * dA[1] + dA[2] * dA[2]) +
+                        (dB[0] * dB[0] + dB[1] * dB[1] + dB[2] * dB[2]);
+  double nx, ny, nz;
+  if (__builtin_expect(seg.distance * seg.distance > kNormalTolerance * kNormalTolerance * scale2, 1)) {
     const double inv = 1.0 / seg.distance;
-    out.nhat_BA_W = Eigen::Vector3d(seg.v[0] * inv, seg.v[1] * inv, seg.v[2] * inv);
+    nx = seg.v[0] * inv, ny = seg.v[1] * inv, nz = seg.v[2] * inv;
     out.normal_well_defined = true;
   } else {
-    out.nhat_BA_W = fallback_normal(dA, dB, hint);
+    const Eigen::Vector3d n = fallback_normal(dA, dB, hint);
+    nx = n.x(), ny = n.y(), nz = n.z();
     out.normal_well_defined = false;
   }
+  const double s = seg.s, t = seg.t;
+  out.nhat_BA_W = Eigen::Vector3d(nx, ny, nz);
   out.distance = seg.distance - rA - rB;
-  out.p_WA = cA - rA * out.nhat_BA_W;
-  out.p_WB = cB + rB * out.nhat_BA_W;
-  out.s = seg.s;
-  out.t = seg.t;
+  out.p_WA = Eigen::Vector3d((a0[0] + s * dA[0]) - rA * nx, (a0[1] + s * dA[1]) - rA * ny, (a0[2] + s * dA[2]) - rA * nz);
+  out.p_WB = Eigen::Vector3d((b0[0] + t * dB[0]) + rB * nx, (b0[1] + t * dB[1]) + rB * ny, (b0[2] + t * dB[2]) + rB * nz);
+  out.s = s;
+  out.t = t;
 }
 
 }  // namespace detail
@@ -101,7 +102,8 @@ CAPSTACK_GEOMETRY_INLINE SignedDistancePair closest_points_capsule_capsule(
                                         prepare_segment(b.p0.data(), b.p1.data()), b.radius, nhat_hint_W);
 }
 
-// Batched: out[i] = closest_points_capsule_capsule(a[i], b[i], hints[i]).
+// Batched: out[i] = closest_points_capsule_capsule(a[i], b[i], hints[i]), bit for bit; four pairs
+// at a time across SIMD lanes as described in capsule_batch.hpp.
 // Preconditions: a, b, out have the same size; hints is empty (no hints) or of that size.
 void closest_points_capsule_capsule_batch(std::span<const CapsuleSegment> a,
                                           std::span<const CapsuleSegment> b,

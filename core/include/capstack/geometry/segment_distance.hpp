@@ -97,80 +97,68 @@ struct PreparedSegment {
   double inv_dd = 0.0;
 };
 
+// Straight-line code throughout (no loops over x, y, z): GCC -O2 keeps short loops rolled and
+// puts their operands on the stack, and reloading them as pairs then stalls store forwarding.
 CAPSTACK_GEOMETRY_INLINE PreparedSegment prepare_segment(const double* p, const double* q) noexcept {
   PreparedSegment s;
-  for (int i = 0; i < 3; ++i) {
-    s.p[i] = p[i];
-    s.d[i] = q[i] - p[i];
-  }
-  s.dd = detail::dot3(s.d, s.d);
+  s.p[0] = p[0], s.p[1] = p[1], s.p[2] = p[2];
+  s.d[0] = q[0] - p[0], s.d[1] = q[1] - p[1], s.d[2] = q[2] - p[2];
+  s.dd = s.d[0] * s.d[0] + s.d[1] * s.d[1] + s.d[2] * s.d[2];
   s.inv_dd = s.dd > detail::kMinSquaredLength ? 1.0 / s.dd : 0.0;
   return s;
 }
+
+namespace detail {
+
+// s, t for segments outside the general position: a point, or within ~0.6 degrees of parallel
+// (error-free cross product, then parallel or not). d = dA.r, e = dB.r, b = dA.dB with
+// r = pA - pB. Returns true when treated as parallel (or a point). Out of line: rare, and keeping
+// it out keeps the general path short.
+bool degenerate_segment_parameters(const PreparedSegment& A, const PreparedSegment& B, double d, double e, double b,
+                                   double& s, double& t) noexcept;
+
+}  // namespace detail
 
 // Closest points between prepared segments A and B (same frame). The returned s, t are always in
 // [0, 1]; for ties (parallel overlap) the choice is the one described at the top of this file.
 CAPSTACK_GEOMETRY_INLINE SegmentClosestPoints closest_points_segment_segment(const PreparedSegment& A,
                                                                              const PreparedSegment& B) noexcept {
   using detail::clamp01;
-  using detail::dot3;
-  const double* dA = A.d;
-  const double* dB = B.d;
-  const double r[3] = {A.p[0] - B.p[0], A.p[1] - B.p[1], A.p[2] - B.p[2]};
+  const double ax = A.d[0], ay = A.d[1], az = A.d[2];
+  const double bx = B.d[0], by = B.d[1], bz = B.d[2];
+  const double rx = A.p[0] - B.p[0], ry = A.p[1] - B.p[1], rz = A.p[2] - B.p[2];
   const double a = A.dd;
   const double c = B.dd;
-  const double d = dot3(dA, r);
-  const double e = dot3(dB, r);
-
+  const double d = ax * rx + ay * ry + az * rz;
+  const double e = bx * rx + by * ry + bz * rz;
+  const double b = ax * bx + ay * by + az * bz;
+  // n = dA x dB
+  const double nx = ay * bz - az * by, ny = az * bx - ax * bz, nz = ax * by - ay * bx;
+  const double nn = nx * nx + ny * ny + nz * nz;
   SegmentClosestPoints out;
   double s = 0.0;
   double t = 0.0;
-  if (a <= detail::kMinSquaredLength || c <= detail::kMinSquaredLength) {
-    out.parallel = true;
-    if (a > detail::kMinSquaredLength) {
-      s = clamp01(-d / a);  // B is a point
-    } else if (c > detail::kMinSquaredLength) {
-      t = clamp01(e / c);  // A is a point
-    }
+  if (__builtin_expect(a > detail::kMinSquaredLength && c > detail::kMinSquaredLength &&
+                           nn > detail::kAccurateCrossSine2 * (a * c), 1)) {
+    // Closest point of A's line to B's line, clamped; then B's closest to it, clamped; then
+    // A's closest to that, clamped. This is Ericson's (2005, 5.1.9) case analysis without
+    // branches: the last step reproduces s whenever B's point was not clamped (the optimum
+    // is then already on A's optimality line), and is his re-projection when it was. Exact
+    // for this convex problem; branch-free because the clamping pattern is unpredictable.
+    // w = dB x r
+    const double wx = by * rz - bz * ry, wy = bz * rx - bx * rz, wz = bx * ry - by * rx;
+    s = clamp01((wx * nx + wy * ny + wz * nz) / nn);
+    t = clamp01((e + b * s) * B.inv_dd);
+    s = clamp01((b * t - d) * A.inv_dd);
   } else {
-    const double b = dot3(dA, dB);
-    double n[3];
-    detail::cross3(dA, dB, n);
-    double nn = dot3(n, n);
-    const double ac = a * c;
-    if (nn <= detail::kAccurateCrossSine2 * ac) {
-      detail::cross3_accurate(dA, dB, n);
-      nn = dot3(n, n);
-    }
-    if (nn <= kParallelSine * kParallelSine * ac) {
-      out.parallel = true;
-      // Projection of B's end points onto A's parameter; take the middle of the overlap.
-      const double s0 = -d / a;
-      const double s1 = (b - d) / a;
-      const double lo = s0 < s1 ? s0 : s1;
-      const double hi = s0 < s1 ? s1 : s0;
-      const double olo = lo > 0.0 ? lo : 0.0;
-      const double ohi = hi < 1.0 ? hi : 1.0;
-      s = olo <= ohi ? 0.5 * (olo + ohi) : (hi < 0.0 ? 0.0 : 1.0);
-      t = clamp01((e + b * s) / c);
-      s = clamp01((b * t - d) / a);
-    } else {
-      // Closest point of A's line to B's line, clamped; then B's closest to it, clamped; then
-      // A's closest to that, clamped. This is Ericson's (2005, 5.1.9) case analysis without
-      // branches: the last step reproduces s whenever B's point was not clamped (the optimum
-      // is then already on A's optimality line), and is his re-projection when it was. Exact
-      // for this convex problem; branch-free because the clamping pattern is unpredictable.
-      double w[3];
-      detail::cross3(dB, r, w);
-      s = clamp01(dot3(w, n) / nn);
-      t = clamp01((e + b * s) * B.inv_dd);
-      s = clamp01((b * t - d) * A.inv_dd);
-    }
+    out.parallel = detail::degenerate_segment_parameters(A, B, d, e, b, s, t);
   }
   out.s = s;
   out.t = t;
-  for (int i = 0; i < 3; ++i) out.v[i] = r[i] + s * dA[i] - t * dB[i];
-  out.distance = std::sqrt(dot3(out.v, out.v));
+  out.v[0] = rx + s * ax - t * bx;
+  out.v[1] = ry + s * ay - t * by;
+  out.v[2] = rz + s * az - t * bz;
+  out.distance = std::sqrt(out.v[0] * out.v[0] + out.v[1] * out.v[1] + out.v[2] * out.v[2]);
   return out;
 }
 
