@@ -1,12 +1,18 @@
-// Capsule sources, SRDF and the lazy collision matrix on the demo robot and the Panda.
+// Capsule sources, SRDF and the lazy collision matrix on the demo robot and the Panda; the broad
+// phase on the generated 32-joint humanoid.
 #include "capstack/collision/collision_matrix.hpp"
 #include "capstack/collision/link_capsules.hpp"
 #include "capstack/collision/srdf.hpp"
+#include "capstack/scenario/scenario.hpp"
+#include "capstack/tasks/frame_task.hpp"
 #include "test_paths.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstring>
 #include <random>
 #include <set>
 
@@ -291,4 +297,112 @@ TEST(LinkCapsules, PandaCapsulesRecognisedFromCylindersAndSpheres) {
   EXPECT_TRUE(derived.notes.empty());
   const collision::CollisionMatrix matrix(m, {derived.capsules, {}, {}, {}, 0});
   EXPECT_GT(matrix.selfPairCount(), 0);
+}
+
+namespace {
+
+// The generated 32-joint humanoid (tests/data/humanoid32/generate.py): a large matrix.
+struct Humanoid {
+  model::RobotModel model = model::loadUrdfFile(test::sourcePath("tests/data/humanoid32/humanoid32.urdf"));
+  std::vector<collision::LinkCapsule> capsules =
+      collision::loadCapsuleFile(test::sourcePath("tests/data/humanoid32/capsules.json"), model);
+  std::vector<collision::LinkPair> disabled =
+      collision::loadSrdfDisabledPairs(test::sourcePath("tests/data/humanoid32/humanoid32.srdf"));
+  collision::CollisionMatrix matrix() const { return collision::CollisionMatrix(model, {capsules, disabled, {0.03, 0.12, 0.5, true}, {}, 2}); }
+};
+
+bool sameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+bool sameBits(const Eigen::Vector3d& a, const Eigen::Vector3d& b) { return std::memcmp(a.data(), b.data(), sizeof(double) * 3) == 0; }
+
+}  // namespace
+
+// The broad phase never drops a pair within its d_i, and what it keeps is computed exactly as with
+// every pair evaluated: random configurations of the 32-joint humanoid (and a ball), against the
+// same matrix with the broad phase off.
+TEST(CollisionMatrix, BroadPhaseNeverSkipsAPairWithinReach) {
+  const Humanoid h;
+  EXPECT_EQ(h.model.nq, 32);
+  auto on = h.matrix();
+  auto off = h.matrix();
+  off.setBroadPhase(false);
+  EXPECT_GE(on.selfPairCount(), 800);
+  EXPECT_LE(on.selfPairCount(), 900);
+  ASSERT_TRUE(on.setParams(5, {0.03, 0.2, 1.0, false}) && off.setParams(5, {0.03, 0.2, 1.0, false}));  // disabled
+  ASSERT_TRUE(on.setParams(7, {0.05, 0.4, 1.0, true}) && off.setParams(7, {0.05, 0.4, 1.0, true}));    // wider reach
+  kinematics::KinematicsData kin(h.model);
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> u(-0.2, 1.0);
+  std::uint64_t culled = 0, within = 0;
+  for (int trial = 0; trial < 150; ++trial) {
+    Eigen::VectorXd q(h.model.nq);
+    for (int i = 0; i < h.model.nq; ++i) q[i] = std::uniform_real_distribution<double>(h.model.q_lower[i], h.model.q_upper[i])(rng);
+    kinematics::forwardKinematics(h.model, kin, q);
+    Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+    X.translation() = Eigen::Vector3d(u(rng), u(rng) - 0.4, 2.0 * u(rng));
+    for (auto* m : {&on, &off}) {
+      m->setObject("ball", geometry::Sphere{0.1}, X);
+      m->update(kin);
+    }
+    const std::vector<int> cand = on.candidates();
+    ASSERT_TRUE(std::is_sorted(cand.begin(), cand.end()));
+    EXPECT_EQ(off.candidates().size(), cand.size() + on.tickCounters().culled);
+    for (int k = 0; k < on.pairCount(); ++k) {
+      if (!on.isLive(k)) {
+        EXPECT_FALSE(std::binary_search(cand.begin(), cand.end(), k)) << k;
+        continue;
+      }
+      const auto& exact = off.evaluate(k);
+      ASSERT_FALSE(exact.culled);
+      const bool kept = std::binary_search(cand.begin(), cand.end(), k);
+      const auto& r = on.evaluate(k);
+      ASSERT_EQ(r.culled, !kept) << on.pairs()[static_cast<std::size_t>(k)].name;
+      if (!kept) {
+        ++culled;
+        EXPECT_GT(exact.distance, on.params(k).d_i) << on.pairs()[static_cast<std::size_t>(k)].name;
+        EXPECT_LE(r.distance, exact.distance + 1e-12);  // the culled distance is a lower bound (to rounding)
+        continue;
+      }
+      within += exact.distance < on.params(k).d_i;
+      EXPECT_TRUE(sameBits(r.distance, exact.distance)) << k;
+      EXPECT_TRUE(sameBits(r.p_WA, exact.p_WA)) << k;
+      EXPECT_TRUE(sameBits(r.p_WB, exact.p_WB)) << k;
+      if (exact.normal_well_defined) {
+        EXPECT_TRUE(sameBits(r.nhat_BA_W, exact.nhat_BA_W)) << k;
+      }
+    }
+    EXPECT_EQ(on.tickCounters().evaluated + on.tickCounters().culled, off.tickCounters().evaluated);
+  }
+  // Most pairs are far apart in most configurations, and many are within reach somewhere.
+  EXPECT_GT(culled, 150u * 850u / 2u);
+  EXPECT_GT(within, 1000u);
+}
+
+// With the broad phase on or off, the controller commands the same joint velocities, bit for bit:
+// the collision rows come from the same pairs in the same order.
+TEST(CollisionMatrix, BroadPhaseDoesNotChangeTheControl) {
+  const auto scenario = scenario::loadScenario(test::sourcePath("tests/data/humanoid32/scenario.json"));
+  auto on = scenario::buildController(scenario);
+  auto off = scenario::buildController(scenario);
+  off->collisions().setBroadPhase(false);
+  std::uint64_t culled = 0, rows = 0;
+  for (int k = 0; k < 300; ++k) {
+    const double t = k * 0.01;
+    for (auto* c : {on.get(), off.get()}) {
+      auto* left = dynamic_cast<tasks::FrameTask*>(c->stack().find("left_wrist"));
+      auto* right = dynamic_cast<tasks::FrameTask*>(c->stack().find("right_wrist"));
+      ASSERT_TRUE(left && right);
+      // The hands sweep across the chest and down to the thighs: collision rows come and go.
+      left->setTargetPosition({0.3 + 0.1 * std::sin(0.7 * t), 0.1 - 0.35 * std::sin(0.5 * t), 0.95 + 0.2 * std::cos(0.4 * t)});
+      right->setTargetPosition({0.3 + 0.1 * std::cos(0.7 * t), -0.1 + 0.35 * std::sin(0.5 * t), 0.9 + 0.2 * std::sin(0.3 * t)});
+      c->tick(0.01);
+    }
+    ASSERT_EQ(on->qdot().size(), off->qdot().size());
+    ASSERT_EQ(std::memcmp(on->qdot().data(), off->qdot().data(), sizeof(double) * static_cast<std::size_t>(on->qdot().size())), 0)
+        << "tick " << k;
+    culled += on->collisions().tickCounters().culled;
+    rows += static_cast<std::uint64_t>(on->problem().levels[1].rows());
+  }
+  EXPECT_EQ(off->collisions().totalCounters().culled, 0u);
+  EXPECT_GT(culled, 300u * 600u);  // most pairs never computed
+  EXPECT_GT(rows, 0u);             // and some rows were there to agree on
 }

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <set>
 
 namespace capstack::collision {
@@ -90,6 +91,28 @@ CollisionMatrix::CollisionMatrix(const model::RobotModel& model, CollisionSetup 
   for (std::size_t c = 0; c < capsules_.size(); ++c)
     bound_radius_[c] = 0.5 * (capsules_[c].b_L - capsules_[c].a_L).norm() + capsules_[c].radius;
   object_bound_radius_.assign(objects_.size(), 0.0);
+  self_ab_.resize(static_cast<std::size_t>(self_pairs_));
+  reach_.resize(static_cast<std::size_t>(self_pairs_));
+  for (std::size_t k = 0; k < self_ab_.size(); ++k) {
+    self_ab_[k] = {static_cast<std::uint32_t>(pairs_[k].a), static_cast<std::uint32_t>(pairs_[k].b)};
+    updateReach(k);
+  }
+  candidates_.reserve(pairs_.size());
+  swept_far_.assign(pairs_.size(), 0);
+  touched_.reserve(pairs_.size());
+}
+
+void CollisionMatrix::updateReach(std::size_t k) {
+  const PairParams& p = params_[k];
+  // The same sum as in beyondReach(); NaN marks a disabled pair for the sweep.
+  reach_[k] = p.enabled ? p.d_i + bound_radius_[self_ab_[k].a] + bound_radius_[self_ab_[k].b]
+                        : std::numeric_limits<double>::quiet_NaN();
+}
+
+void CollisionMatrix::setBroadPhase(bool on) {
+  broad_phase_ = on;
+  candidates_tick_ = 0;
+  std::fill(stamp_.begin(), stamp_.end(), 0);  // results of this tick may have been culled
 }
 
 int CollisionMatrix::findCapsule(const std::string& name) const {
@@ -126,6 +149,8 @@ bool CollisionMatrix::setParams(int pair, const PairParams& p) {
   if (pair < 0 || pair >= pairCount() || !validParams(p)) return false;
   params_[static_cast<std::size_t>(pair)] = p;
   stamp_[static_cast<std::size_t>(pair)] = 0;  // the cull radius may have changed
+  if (pair < self_pairs_) updateReach(static_cast<std::size_t>(pair));
+  candidates_tick_ = 0;
   return true;
 }
 
@@ -145,6 +170,7 @@ int CollisionMatrix::setObject(const std::string& name, const geometry::Shape& s
   obj.v_WO = v_WO;
   obj.active = true;
   object_bound_radius_[static_cast<std::size_t>(slot)] = boundingRadius(shape);
+  candidates_tick_ = 0;
   for (std::size_t c = 0; c < capsules_.size(); ++c) {
     const std::size_t k = static_cast<std::size_t>(self_pairs_) + static_cast<std::size_t>(slot) * capsules_.size() + c;
     stamp_[k] = 0;
@@ -157,6 +183,7 @@ bool CollisionMatrix::removeObject(const std::string& name) {
   const int slot = findObject(name);
   if (slot < 0) return false;
   objects_[static_cast<std::size_t>(slot)].active = false;
+  candidates_tick_ = 0;
   return true;
 }
 
@@ -168,7 +195,8 @@ bool CollisionMatrix::isLive(int pair) const {
 void CollisionMatrix::update(const kinematics::KinematicsData& kin) {
   ++tick_;
   tick_counters_ = {};
-  for (PairResult& r : results_) r.evaluated = false;
+  for (const int k : touched_) results_[static_cast<std::size_t>(k)].evaluated = false;
+  touched_.clear();
   for (std::size_t c = 0; c < capsules_.size(); ++c) {
     const Eigen::Isometry3d& X = kin.X_WL[static_cast<std::size_t>(capsules_[c].link)];
     p0_W_[c] = X * capsules_[c].a_L;
@@ -186,29 +214,95 @@ const PairResult& CollisionMatrix::evaluate(int pair) {
   return compute(k);
 }
 
-bool CollisionMatrix::cull(std::size_t k, PairResult& r) {
-  stamp_[k] = tick_;
-  r.evaluated = true;
+namespace {
+
+// One formula for the sweep and for evaluate(), so that both always take the same decision.
+inline double squaredDistance(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  const double dx = a.x() - b.x(), dy = a.y() - b.y(), dz = a.z() - b.z();
+  return dx * dx + dy * dy + dz * dz;
+}
+
+inline bool outOfReach(double reach, double centre_distance2) { return reach < 0.0 || centre_distance2 > reach * reach; }
+
+}  // namespace
+
+bool CollisionMatrix::beyondReach(std::size_t k, double& centre_distance2, double& bound_B) const {
   const Pair& p = pairs_[k];
   const std::size_t a = static_cast<std::size_t>(p.a);
   const Eigen::Vector3d& centre_B = p.isObjectPair() ? objects_[static_cast<std::size_t>(p.object)].X_WO.translation()
                                                      : centre_W_[static_cast<std::size_t>(p.b)];
-  const double bound_B = p.isObjectPair() ? object_bound_radius_[static_cast<std::size_t>(p.object)]
-                                          : bound_radius_[static_cast<std::size_t>(p.b)];
+  bound_B = p.isObjectPair() ? object_bound_radius_[static_cast<std::size_t>(p.object)]
+                             : bound_radius_[static_cast<std::size_t>(p.b)];
   // Squared distances: the square root is only needed for pairs that are culled.
   const double reach = params_[k].d_i + bound_radius_[a] + bound_B;
-  const double centre_distance2 = (centre_W_[a] - centre_B).squaredNorm();
-  if (reach < 0.0 || centre_distance2 > reach * reach) {
+  centre_distance2 = squaredDistance(centre_W_[a], centre_B);
+  return outOfReach(reach, centre_distance2);
+}
+
+bool CollisionMatrix::cull(std::size_t k, PairResult& r) {
+  stamp_[k] = tick_;
+  if (!r.evaluated) touched_.push_back(static_cast<int>(k));
+  r.evaluated = true;
+  double centre_distance2 = 0.0, bound_B = 0.0;
+  if (broad_phase_ && beyondReach(k, centre_distance2, bound_B)) {
     r.culled = true;
-    r.distance = std::sqrt(centre_distance2) - bound_radius_[a] - bound_B;
-    ++tick_counters_.culled;
-    ++total_counters_.culled;
+    r.distance = std::sqrt(centre_distance2) - bound_radius_[static_cast<std::size_t>(pairs_[k].a)] - bound_B;
+    if (swept_far_[k] != tick_) {  // else candidates() has counted it
+      ++tick_counters_.culled;
+      ++total_counters_.culled;
+    }
     return true;
   }
   r.culled = false;
   ++tick_counters_.evaluated;
   ++total_counters_.evaluated;
   return false;
+}
+
+const std::vector<int>& CollisionMatrix::candidates() {
+  if (candidates_tick_ != tick_) sweep();
+  return candidates_;
+}
+
+void CollisionMatrix::sweep() {
+  candidates_.clear();
+  std::uint64_t culled = 0;
+  // A culled pair is counted once per tick, whether here or by evaluate().
+  auto far = [&](std::size_t k) {
+    if (stamp_[k] != tick_ && swept_far_[k] != tick_) {
+      swept_far_[k] = tick_;
+      ++culled;
+    }
+  };
+  // Self pairs: compact arrays, no per-pair bookkeeping beyond the list.
+  const std::size_t self = static_cast<std::size_t>(self_pairs_);
+  for (std::size_t k = 0; k < self; ++k) {
+    const double reach = reach_[k];
+    if (std::isnan(reach)) continue;  // disabled
+    const geometry::CapsulePairIndex ab = self_ab_[k];
+    if (broad_phase_ && outOfReach(reach, squaredDistance(centre_W_[ab.a], centre_W_[ab.b]))) {
+      far(k);
+    } else {
+      candidates_.push_back(static_cast<int>(k));
+    }
+  }
+  const std::size_t nc = capsules_.size();
+  for (std::size_t o = 0; o < objects_.size(); ++o) {
+    if (!objects_[o].active) continue;
+    for (std::size_t c = 0; c < nc; ++c) {
+      const std::size_t k = self + o * nc + c;
+      if (!params_[k].enabled) continue;
+      double centre_distance2 = 0.0, bound_B = 0.0;
+      if (broad_phase_ && beyondReach(k, centre_distance2, bound_B)) {
+        far(k);
+      } else {
+        candidates_.push_back(static_cast<int>(k));
+      }
+    }
+  }
+  tick_counters_.culled += culled;
+  total_counters_.culled += culled;
+  candidates_tick_ = tick_;
 }
 
 const PairResult& CollisionMatrix::compute(std::size_t k) {

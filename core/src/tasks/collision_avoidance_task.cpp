@@ -35,8 +35,9 @@ bool CollisionAvoidanceTask::setOptions(const Options& o) {
 void CollisionAvoidanceTask::prepare(TaskContext& ctx) {
   min_distance_ = std::numeric_limits<double>::infinity();
   double worst = std::numeric_limits<double>::infinity();
-  for (const int k : pairs_) {
-    if (!ctx.collisions.isLive(k)) continue;
+  // The broad phase's candidates: the other live pairs are culled and cannot give a row.
+  for (const int k : ctx.collisions.candidates()) {
+    if (!covers(ctx.collisions, k)) continue;
     const collision::PairResult& r = ctx.collisions.evaluate(k);
     if (r.culled) continue;
     min_distance_ = std::min(min_distance_, r.distance);
@@ -48,8 +49,8 @@ void CollisionAvoidanceTask::prepare(TaskContext& ctx) {
 int CollisionAvoidanceTask::addRows(TaskContext& ctx, solver::Level& level) {
   rows_ = 0;
   const auto& capsules = ctx.collisions.capsules();
-  for (const int k : pairs_) {
-    if (!ctx.collisions.isLive(k)) continue;
+  for (const int k : ctx.collisions.candidates()) {
+    if (!covers(ctx.collisions, k)) continue;
     const collision::PairResult& r = ctx.collisions.result(k);
     const collision::PairParams& p = ctx.collisions.params(k);
     if (!r.evaluated || r.culled || r.distance >= p.d_i) continue;

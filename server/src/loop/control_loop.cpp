@@ -752,11 +752,10 @@ void ControlLoop::fillSnapshot(Snapshot& s, double jitter) {
     }
   }
   s.pairs.clear();
-  s.culled = 0;
+  s.culled = static_cast<std::size_t>(cm.tickCounters().culled);  // most culled pairs are never asked for
   for (int p = 0; p < cm.pairCount(); ++p) {
     const auto& r = cm.result(p);
     const auto pi = static_cast<std::size_t>(p);
-    if (r.evaluated && r.culled) ++s.culled;
     if (r.evaluated && !r.culled) s.pairs.push_back({p, r.distance, r.p_WA, r.p_WB, pair_active_[pi] != 0});
     pair_active_[pi] = 0;
   }

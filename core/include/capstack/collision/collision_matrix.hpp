@@ -6,6 +6,12 @@
 // movable joint, and the SRDF's disabled link pairs are left out at construction. Object pairs
 // exist for every (capsule, object slot) from the start, so adding an object at run time changes
 // which pairs are live but never allocates.
+//
+// Broad phase: every capsule (and object) has a bounding sphere, moved once per tick by update().
+// A pair whose spheres are farther apart than its d_i cannot produce a constraint and is culled:
+// candidates() sweeps all live pairs in one tight loop (a few ns per pair) and lists the others,
+// which the tasks then evaluate lazily. A culled pair is never computed exactly; one within reach
+// is computed by the same kernel whether the broad phase is on or off (bit-identical results).
 
 #include "capstack/collision/link_capsules.hpp"
 #include "capstack/collision/srdf.hpp"
@@ -59,7 +65,7 @@ struct Object {
 
 struct EvaluationCounters {
   std::uint64_t evaluated = 0;  // exact closest-point computations
-  std::uint64_t culled = 0;     // skipped by the bounding-sphere test
+  std::uint64_t culled = 0;     // skipped by the bounding-sphere test (by candidates() or evaluate())
   std::uint64_t requests = 0;   // evaluate() calls (cache hits included)
 };
 
@@ -102,6 +108,13 @@ class CollisionMatrix {
   // The pair's closest points, computed at most once per tick; culled when the bounding spheres
   // are farther apart than d_i. Precondition: update() ran this tick, 0 ≤ pair < pairCount().
   const PairResult& evaluate(int pair);
+  // The live pairs that the broad phase keeps at this tick (every live pair when it is off), in
+  // ascending order: the pairs worth evaluate(); the others are culled and counted as such.
+  // Computed on the first call after update() (again if objects or parameters change in between).
+  const std::vector<int>& candidates();
+  // On by default. Off: nothing is culled, every live pair is computed exactly (for comparison).
+  void setBroadPhase(bool on);
+  bool broadPhase() const { return broad_phase_; }
   // Evaluate every live pair: the batched path (self pairs four at a time across SIMD lanes),
   // e.g. for monitoring. Same results and counters as evaluate() on each live pair.
   void evaluateAll();
@@ -129,7 +142,17 @@ class CollisionMatrix {
   // Marks the pair evaluated at this tick; true (and a lower bound in r.distance) when its
   // bounding spheres are farther apart than d_i.
   bool cull(std::size_t pair, PairResult& r);
+  bool beyondReach(std::size_t pair, double& centre_distance2, double& bound_B) const;
+  void sweep();  // fills candidates_
+  void updateReach(std::size_t pair);
 
+  bool broad_phase_ = true;
+  std::vector<geometry::CapsulePairIndex> self_ab_;  // self pairs' capsules, compact for the sweep
+  std::vector<double> reach_;              // self pairs: d_i + both bounding radii, NaN if disabled
+  std::vector<int> candidates_;            // reserved for every pair
+  std::uint64_t candidates_tick_ = 0;      // tick at which candidates_ was swept (0: stale)
+  std::vector<std::uint64_t> swept_far_;   // tick at which the sweep counted the pair as culled
+  std::vector<int> touched_;               // pairs marked evaluated at this tick (reserved)
   std::vector<Eigen::Vector3d> p0_W_, p1_W_, centre_W_;
   std::vector<geometry::PreparedSegment> segment_W_;  // p0_W_, p1_W_ prepared for the kernel
   std::vector<double> radius_;                         // capsule radii, contiguous for the batch

@@ -51,6 +51,9 @@ class CollisionAvoidanceTask final : public Task {
 
  private:
   void selectPairs(const std::vector<collision::Pair>& all);
+  bool covers(const collision::CollisionMatrix& m, int pair) const {
+    return pair < m.selfPairCount() ? options_.self_pairs : options_.object_pairs;
+  }
 
   Options options_;
   std::vector<int> pairs_;     // covered pairs
