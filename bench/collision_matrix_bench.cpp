@@ -2,7 +2,9 @@
 // computed exactly) evaluated by CollisionMatrix::evaluateAll (the batched SIMD path) and pair by
 // pair through evaluate() (the lazy path of the tasks), per pair, side by side with
 // fcl::distance on the same capsule pairs (fcl::Capsule objects placed once per configuration,
-// one DistanceRequest reused, the result cleared before each query).
+// one DistanceRequest reused, the result cleared before each query). And the broad phase on the
+// generated 32-joint humanoid (tests/data/humanoid32, 867 self pairs, d_i = 0.12 m): update() and
+// the candidates() sweep per pair, beside computing every pair exactly (evaluateAll, culling off).
 #include "capstack/collision/collision_matrix.hpp"
 #include "capstack/collision/link_capsules.hpp"
 #include "capstack/collision/srdf.hpp"
@@ -98,10 +100,61 @@ void BM_Fcl_CollisionMatrix(benchmark::State& state) {
 }
 BENCHMARK(BM_Fcl_CollisionMatrix);
 
+struct HumanoidFixture {
+  const std::string dir = std::string(CAPSTACK_SOURCE_DIR) + "/tests/data/humanoid32/";
+  model::RobotModel model = model::loadUrdfFile(dir + "humanoid32.urdf");
+  std::vector<collision::LinkCapsule> capsules = collision::loadCapsuleFile(dir + "capsules.json", model);
+  std::vector<collision::LinkPair> disabled = collision::loadSrdfDisabledPairs(dir + "humanoid32.srdf");
+  std::vector<kinematics::KinematicsData> kins;
+  HumanoidFixture() {
+    std::mt19937 rng(4);
+    for (int k = 0; k < 32; ++k) {
+      Eigen::VectorXd q(model.nq);
+      for (int i = 0; i < model.nq; ++i) q[i] = std::uniform_real_distribution<double>(model.q_lower[i], model.q_upper[i])(rng);
+      kins.emplace_back(model);
+      kinematics::forwardKinematics(model, kins.back(), q);
+    }
+  }
+};
+
+// The broad phase alone: update() and the sweep, per self pair.
+void BM_Capstack_Humanoid32BroadPhase(benchmark::State& state) {
+  HumanoidFixture f;
+  collision::CollisionMatrix m(f.model, {f.capsules, f.disabled, {0.03, 0.12, 0.5, true}, {}, 0});
+  std::size_t i = 0, kept = 0;
+  for (auto _ : state) {
+    m.update(f.kins[i++ & 31]);
+    kept += m.candidates().size();
+    benchmark::DoNotOptimize(m.candidates().data());
+  }
+  state.counters["pairs"] = m.selfPairCount();
+  state.counters["candidates"] = static_cast<double>(kept) / static_cast<double>(state.iterations());
+  state.counters["ns_per_pair"] = benchmark::Counter(static_cast<double>(state.iterations()) * m.selfPairCount(),
+                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_Capstack_Humanoid32BroadPhase);
+
+// Every pair computed exactly (batched, culling off), per self pair.
+void BM_Capstack_Humanoid32AllPairs(benchmark::State& state) {
+  HumanoidFixture f;
+  collision::CollisionMatrix m(f.model, {f.capsules, f.disabled, {0.03, 0.12, 0.5, true}, {}, 0});
+  m.setBroadPhase(false);
+  std::size_t i = 0;
+  for (auto _ : state) {
+    m.update(f.kins[i++ & 31]);
+    m.evaluateAll();
+    benchmark::DoNotOptimize(m.result(0).distance);
+  }
+  state.counters["ns_per_pair"] = benchmark::Counter(static_cast<double>(state.iterations()) * m.selfPairCount(),
+                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_Capstack_Humanoid32AllPairs);
+
 }  // namespace
 
 int main(int argc, char** argv) {
   return bench::runWithRatios(argc, argv, {{"BM_Capstack_CollisionMatrix", "BM_Fcl_CollisionMatrix"},
                                            {"BM_Capstack_PairByPair", "BM_Fcl_CollisionMatrix"},
-                                           {"BM_Capstack_CollisionMatrix", "BM_Capstack_PairByPair"}});
+                                           {"BM_Capstack_CollisionMatrix", "BM_Capstack_PairByPair"},
+                                           {"BM_Capstack_Humanoid32BroadPhase", "BM_Capstack_Humanoid32AllPairs"}});
 }
