@@ -1,5 +1,8 @@
 # capstack_core: the library. One folder per concern under src/ and include/capstack/.
 file(GLOB_RECURSE CAPSTACK_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+# The batched capsule kernel takes four square roots at once; with errno semantics GCC keeps them
+# scalar (sqrt results are correctly rounded either way).
+set_source_files_properties(src/geometry/capsule_batch.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 add_library(capstack_core STATIC ${CAPSTACK_CORE_SOURCES})
 add_library(capstack::core ALIAS capstack_core)
 set_target_properties(capstack_core PROPERTIES EXPORT_NAME core)
