@@ -6,6 +6,18 @@ add_library(capstack_server_protocol STATIC src/protocol/command.cpp)
 target_include_directories(capstack_server_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(capstack_server_protocol PUBLIC nlohmann_json::nlohmann_json PRIVATE capstack_warnings)
 
+# Robot backends (docs/configuration.md, "Robot backends"): server -> core; MuJoCo 2.2.2 from Debian.
+# Debian's mujocoConfig.cmake lists /usr/include/libqhull_r/, which nothing needs and which exists
+# only with libqhull-dev: the header and the library are found directly instead.
+find_path(MUJOCO_INCLUDE_DIR mujoco/mujoco.h REQUIRED)
+find_library(MUJOCO_LIBRARY mujoco REQUIRED)
+add_library(capstack_mujoco INTERFACE)
+target_include_directories(capstack_mujoco SYSTEM INTERFACE ${MUJOCO_INCLUDE_DIR})
+target_link_libraries(capstack_mujoco INTERFACE ${MUJOCO_LIBRARY})
+add_library(capstack_robot STATIC src/robot/backend.cpp src/robot/mjcf_writer.cpp src/robot/mujoco_robot.cpp)
+target_include_directories(capstack_robot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(capstack_robot PUBLIC capstack_core capstack_mujoco PRIVATE capstack_warnings)
+
 add_executable(capstack-server
   src/main.cpp
   src/config/options.cpp
@@ -30,7 +42,7 @@ add_executable(capstack-server
 # suppression does not reach; our own code keeps the warning through the other TUs.
 set_source_files_properties(src/main.cpp src/net/hub.cpp src/net/listener.cpp src/net/http_session.cpp
   src/net/websocket_session.cpp src/foxglove/session.cpp bench/server_bench.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)
-target_link_libraries(capstack-server PRIVATE capstack_server_protocol capstack_core capstack_perception capstack_warnings Boost::headers Threads::Threads)
+target_link_libraries(capstack-server PRIVATE capstack_server_protocol capstack_robot capstack_core capstack_perception capstack_warnings Boost::headers Threads::Threads)
 target_compile_definitions(capstack-server PRIVATE CAPSTACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}" BOOST_BEAST_USE_STD_STRING_VIEW)
 
 if(CAPSTACK_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/server_bench.cpp)

@@ -13,6 +13,9 @@ foreach(src ${CAPSTACK_UNIT_TESTS})
   target_compile_definitions(${name} PRIVATE
     CAPSTACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     CAPSTACK_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  if(name MATCHES "^robot_")
+    target_link_libraries(${name} PRIVATE capstack_robot)
+  endif()
   if(name MATCHES "^markers_")
     target_link_libraries(${name} PRIVATE capstack_perception)
   endif()

@@ -9,6 +9,7 @@
 
 #include "capstack/perception/perception_config.hpp"
 #include "record/recorder.hpp"
+#include "robot/backend.hpp"
 
 #include "capstack/scenario/scenario.hpp"
 
@@ -23,6 +24,7 @@
 #include <chrono>
 #include <cstdio>
 #include <exception>
+#include <fstream>
 #include <functional>
 #include <memory>
 #include <stdexcept>
@@ -110,9 +112,18 @@ int main(int argc, char** argv) {
       lo.recorder = recorder.get();
       std::printf("  recording accepted input streams to %s\n", options.record.c_str());
     }
-    auto robot = std::make_unique<SimulatedRobot>();
-    std::printf("  robot interface: %s; control %.0f Hz, stream %.0f Hz, lease %.3f s, operator token %s\n",
-                robot->name().c_str(), options.rate, options.stream_rate, options.lease_timeout,
+    const BackendConfig backend = loadBackendConfig(options.scenario);
+    const std::string backend_name = options.backend.empty() ? backend.backend : options.backend;
+    std::unique_ptr<Robot> robot = makeRobot(backend_name, backend, *controller, 1.0 / options.rate);
+    if (!options.write_mjcf.empty()) {
+      const auto* mj = dynamic_cast<const MujocoRobot*>(robot.get());
+      if (mj == nullptr) throw std::invalid_argument("--write-mjcf: needs the mujoco backend (--backend mujoco)");
+      std::ofstream out(options.write_mjcf);
+      if (!(out << mj->mjcf())) throw std::invalid_argument("--write-mjcf: cannot write '" + options.write_mjcf + "'");
+      std::printf("  MJCF written to %s\n", options.write_mjcf.c_str());
+    }
+    std::printf("  robot backend %s: %s; control %.0f Hz, stream %.0f Hz, lease %.3f s, operator token %s\n",
+                backend_name.c_str(), robot->name().c_str(), options.rate, options.stream_rate, options.lease_timeout,
                 options.token.empty() ? "not required" : "required");
     if (control_cpu >= 0)
       std::printf("  control loop%s on CPU %d, the server's other threads off it; %d io thread%s\n",

@@ -100,6 +100,13 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
     o.max_image_bytes = static_cast<std::size_t>(v);
   } else if (key == "camera") o.camera_source = value;
   else if (key == "camera-name") o.camera_name = value;
+  else if (key == "backend") {
+    if (value != "kinematic" && value != "mujoco") throw std::invalid_argument(what + ": must be kinematic or mujoco, got '" + value + "'");
+    o.backend = value;
+  } else if (key == "write-mjcf") {
+    if (value.empty()) throw std::invalid_argument(what + ": expected a file name");
+    o.write_mjcf = value;
+  }
   else throw std::invalid_argument("unknown option --" + key + " (see --help)");
 }
 
@@ -147,6 +154,7 @@ std::string usage(const char* argv0) {
          "       [--spin-us N] [--slice-us N] [--realtime-priority P] [--control-cpu auto|none|N]\n"
          "       [--publisher-cpu control|others] [--record FILE]\n"
          "       [--max-image-bytes N] [--camera DEVICE|FILE] [--camera-name NAME]\n"
+         "       [--backend kinematic|mujoco] [--write-mjcf FILE]\n"
          "Flags also accept --flag=value. See docs/server.md.\n";
 }
 

@@ -35,6 +35,9 @@ struct ServerOptions {
   std::string camera_source;  // --camera: a V4L2 device (number or /dev/videoN) or a video file
   std::string camera_name;    // --camera-name: the scenario camera it is; default the first one
   std::string record;  // --record FILE: accepted input streams as a JSON-lines recording
+  // Robot backend (docs/configuration.md, "Robot backends"): empty = the scenario's robot.backend.
+  std::string backend;     // --backend kinematic|mujoco
+  std::string write_mjcf;  // --write-mjcf FILE: the mujoco backend's generated MJCF
 };
 
 // Throws std::invalid_argument with a message naming the flag or config key. Sets `help` for

@@ -310,6 +310,7 @@ void ControlLoop::run() {
     if (robot_->read(q_measured_)) controller_->setMeasuredConfiguration(q_measured_);
     controller_->setHold(estop_ || watchdog_hold_);
     const auto& report = controller_->tick(period_);
+    robot_->syncObjects(controller_->collisions());
     robot_->write(controller_->q(), controller_->qdot());
     time_ = static_cast<double>(report.tick) * period_;
 
@@ -633,6 +634,7 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
         } else if constexpr (std::is_same_v<T, pr::Reset>) {
           if (!robot_->simulated()) fail("simulation_only", "reset moves the robot instantly: simulation only");
           c.setConfiguration(c.home());
+          robot_->place(c.q());
           for (const auto& level : stack.levels())
             for (const auto& t : level)
               if (auto* f = dynamic_cast<tasks::FrameTask*>(t.get())) f->holdCurrent(c.kinematics());
@@ -654,6 +656,7 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
             }
           }
           if (!c.setConfiguration(q)) fail("invalid_argument", "positions: rejected by the controller");
+          robot_->place(c.q());
           for (const auto& level : stack.levels())
             for (const auto& t : level)
               if (auto* f = dynamic_cast<tasks::FrameTask*>(t.get())) f->holdCurrent(c.kinematics());

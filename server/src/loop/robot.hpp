@@ -2,7 +2,9 @@
 // The robot behind the control loop. Each tick the loop asks the robot for its measured joint
 // positions (a real driver), runs the controller, then hands the robot the commanded positions
 // and velocities. The simulated kinematic robot measures nothing: the controller's own
-// integration q += q̇ Δt is the simulation.
+// integration q += q̇ Δt is the simulation. The backends are in server/src/robot/.
+
+#include "capstack/collision/collision_matrix.hpp"
 
 #include <Eigen/Core>
 
@@ -14,7 +16,7 @@ class Robot {
  public:
   virtual ~Robot() = default;
   virtual std::string name() const = 0;
-  // True for the simulation: reset and set_joint_positions are allowed.
+  // True for a simulation: reset and set_joint_positions are allowed (and call place()).
   virtual bool simulated() const = 0;
   // Called before every tick on the control thread. Fill q (size nq, preallocated) with the
   // measured joint positions and return true, or return false to keep the controller's q.
@@ -22,6 +24,12 @@ class Robot {
   virtual bool read(Eigen::VectorXd& q) = 0;
   // Called after every tick with the controller's new q and q̇ (q̇ = 0 while held).
   virtual void write(const Eigen::VectorXd& q, const Eigen::VectorXd& qdot) = 0;
+  // A simulation: put the robot at q at rest (reset, set_joint_positions).
+  virtual void place(const Eigen::VectorXd& /*q*/) {}
+  // Before write(): the obstacles as the controller sees them (a simulation moves its own).
+  virtual void syncObjects(const collision::CollisionMatrix& /*collisions*/) {}
+  // The measured joint velocities of the last read(), when the backend measures them.
+  virtual const Eigen::VectorXd* measuredVelocity() const { return nullptr; }
 };
 
 class SimulatedRobot final : public Robot {
