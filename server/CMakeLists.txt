@@ -14,7 +14,7 @@ find_library(MUJOCO_LIBRARY mujoco REQUIRED)
 add_library(capstack_mujoco INTERFACE)
 target_include_directories(capstack_mujoco SYSTEM INTERFACE ${MUJOCO_INCLUDE_DIR})
 target_link_libraries(capstack_mujoco INTERFACE ${MUJOCO_LIBRARY})
-add_library(capstack_robot STATIC src/robot/backend.cpp src/robot/mjcf_writer.cpp src/robot/mujoco_robot.cpp)
+add_library(capstack_robot STATIC src/robot/backend.cpp src/robot/measurement_check.cpp src/robot/mjcf_writer.cpp src/robot/mujoco_robot.cpp)
 target_include_directories(capstack_robot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(capstack_robot PUBLIC capstack_core capstack_mujoco PRIVATE capstack_warnings)
 

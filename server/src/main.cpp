@@ -115,6 +115,7 @@ int main(int argc, char** argv) {
     const BackendConfig backend = loadBackendConfig(options.scenario);
     const std::string backend_name = options.backend.empty() ? backend.backend : options.backend;
     std::unique_ptr<Robot> robot = makeRobot(backend_name, backend, *controller, 1.0 / options.rate);
+    lo.measurement = backend.limits;
     if (!options.write_mjcf.empty()) {
       const auto* mj = dynamic_cast<const MujocoRobot*>(robot.get());
       if (mj == nullptr) throw std::invalid_argument("--write-mjcf: needs the mujoco backend (--backend mujoco)");

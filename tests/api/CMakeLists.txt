@@ -34,3 +34,5 @@ capstack_api_tests(SCRIPT test_skeleton.py PREFIX Skeleton TIMEOUT 240 GROUPS Fo
 # the streamed frames; Geometry is the no-server self-check of that code.
 capstack_api_tests(SCRIPT test_motion_quality.py PREFIX Motion TIMEOUT 240
   GROUPS Geometry TorsoHold BoxDrive BoxNormalDrive SphereDrive CapsuleDrive)
+# Robot backends: the MuJoCo physics behind the server, closed-loop state and robot faults.
+capstack_api_tests(SCRIPT test_robot_backend.py PREFIX Robot GROUPS Mujoco MujocoFault)

@@ -60,11 +60,13 @@ ControlLoop::ControlLoop(const scenario::Scenario& scenario, std::unique_ptr<con
                          std::unique_ptr<Robot> robot, LoopOptions options, Metrics& metrics)
     : scenario_(scenario), controller_(std::move(controller)), robot_(std::move(robot)), options_(std::move(options)),
       metrics_(metrics), period_(1.0 / options_.rate), command_stats_(controller_->model().a_max),
+      measurement_check_(controller_->model(), options_.measurement),
       skeleton_(scenario.skeleton, controller_->model(), controller_->home()) {
   const auto& cm = controller_->collisions();
   for (const auto& p : cm.pairs()) pair_names_.push_back(p.name);
   pair_active_.assign(cm.pairs().size(), 0);
   q_measured_ = controller_->q();
+  q_commanded_ = controller_->q();
   queue_.reserve(options_.queue_capacity);
   draining_.reserve(options_.queue_capacity);
   summary_ = {{"scenario", scenario_.name},
@@ -73,7 +75,8 @@ ControlLoop::ControlLoop(const scenario::Scenario& scenario, std::unique_ptr<con
               {"capsules", cm.capsules().size()},
               {"pairs", cm.pairCount()},
               {"self_pairs", cm.selfPairCount()},
-              {"object_capacity", cm.objects().size()}};
+              {"object_capacity", cm.objects().size()},
+              {"backend", robot_->name()}};
   json stack = json::array();
   for (const auto& level : controller_->stack().levels()) {
     json names = json::array();
@@ -307,11 +310,13 @@ void ControlLoop::run() {
     checkLease(woke);
     checkObjects(woke);
     checkTracked(woke);
-    if (robot_->read(q_measured_)) controller_->setMeasuredConfiguration(q_measured_);
-    controller_->setHold(estop_ || watchdog_hold_);
+    measureRobot();
+    controller_->setHold(estop_ || watchdog_hold_ || robot_fault_ != nullptr);
     const auto& report = controller_->tick(period_);
     robot_->syncObjects(controller_->collisions());
     robot_->write(controller_->q(), controller_->qdot());
+    q_commanded_ = controller_->q();
+    have_command_ = true;
     time_ = static_cast<double>(report.tick) * period_;
 
     metrics_.tick_seconds.observe(report.timing.total);
@@ -363,6 +368,26 @@ void ControlLoop::run() {
     metrics_.spin_gap_seconds.observe(toSeconds(waitUntil(deadline)));
   }
   running_ = false;
+}
+
+// A bad measurement (not finite, outside the limits) never reaches the controller; a tracking
+// error does, so that the hold starts where the robot is. The first fault holds the robot until
+// release_estop acknowledges it.
+void ControlLoop::measureRobot() {
+  measured_ = robot_->read(q_measured_);
+  if (!measured_) return;
+  measurement_cause_ = measurement_check_.check(q_measured_, have_command_ ? &q_commanded_ : nullptr);
+  if (measurement_cause_ != nullptr && robot_fault_ == nullptr) {
+    robot_fault_ = measurement_cause_;
+    const int j = measurement_check_.joint();
+    const double v = measurement_check_.value();
+    event({{"event", "robot_fault"},
+           {"cause", robot_fault_},
+           {"joint", j >= 0 ? json(controller_->model().q_names[static_cast<std::size_t>(j)]) : json(nullptr)},
+           {"value", std::isfinite(v) ? json(v) : json(nullptr)}});
+  }
+  if (measurement_cause_ == nullptr || std::strcmp(measurement_cause_, "tracking_error") == 0)
+    controller_->setMeasuredConfiguration(q_measured_);
 }
 
 void ControlLoop::applyCommands(Clock::time_point now) {
@@ -628,6 +653,12 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
           estop_ = true;
           return {{"estop", true}};
         } else if constexpr (std::is_same_v<T, pr::ReleaseEStop>) {
+          if (robot_fault_ != nullptr) {
+            if (measurement_cause_ != nullptr)
+              fail("robot_fault", std::string("the robot's measurement is still bad (") + measurement_cause_ + "): the robot stays held");
+            event({{"event", "robot_fault_cleared"}, {"cause", robot_fault_}, {"session", session}});
+            robot_fault_ = nullptr;
+          }
           if (estop_) event({{"event", "estop_released"}, {"session", session}});
           estop_ = false;
           return {{"estop", false}};
@@ -635,6 +666,7 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
           if (!robot_->simulated()) fail("simulation_only", "reset moves the robot instantly: simulation only");
           c.setConfiguration(c.home());
           robot_->place(c.q());
+          q_commanded_ = c.q();
           for (const auto& level : stack.levels())
             for (const auto& t : level)
               if (auto* f = dynamic_cast<tasks::FrameTask*>(t.get())) f->holdCurrent(c.kinematics());
@@ -657,6 +689,7 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
           }
           if (!c.setConfiguration(q)) fail("invalid_argument", "positions: rejected by the controller");
           robot_->place(c.q());
+          q_commanded_ = c.q();
           for (const auto& level : stack.levels())
             for (const auto& t : level)
               if (auto* f = dynamic_cast<tasks::FrameTask*>(t.get())) f->holdCurrent(c.kinematics());
@@ -675,6 +708,8 @@ void ControlLoop::sizeSnapshot(Snapshot& s) {
   const auto& cm = c.collisions();
   s.q = c.tickConfiguration();
   s.qdot = c.qdot();
+  s.q_commanded = c.q();
+  s.qdot_measured = Eigen::VectorXd::Zero(c.model().nq);
   s.capsules.resize(cm.capsules().size());
   s.links.resize(c.model().links.size());
   s.skeleton.source.reserve(64);
@@ -730,6 +765,14 @@ void ControlLoop::fillSnapshot(Snapshot& s, double jitter) {
   // the velocity commanded there (c.q() is already the next tick's configuration).
   s.q = c.tickConfiguration();
   s.qdot = c.qdot();
+  s.q_commanded = q_commanded_;
+  s.measured = measured_;
+  s.robot_fault = robot_fault_;
+  s.tracking_error = measurement_check_.trackingError();
+  if (const Eigen::VectorXd* v = robot_->measuredVelocity(); v != nullptr && v->size() == s.qdot_measured.size()) {
+    s.qdot_measured = *v;
+    s.has_qdot_measured = true;
+  }
   for (std::size_t i = 0; i < s.capsules.size(); ++i) {
     auto& v = s.capsules[i];
     const int ci = static_cast<int>(i);

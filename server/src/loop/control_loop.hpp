@@ -5,6 +5,7 @@
 // published documents.
 
 #include "loop/robot.hpp"
+#include "robot/measurement_check.hpp"
 #include "perception/marker_frame.hpp"
 #include "loop/skeleton_driver.hpp"
 #include "protocol/command.hpp"
@@ -59,6 +60,7 @@ struct LoopOptions {
   bool token_required = false;
   std::string token;
   Recorder* recorder = nullptr;  // --record: accepted input-stream commands go here
+  MeasurementLimits measurement;  // a measuring backend's bounds (robot.tracking_limit, ...)
 };
 
 class ControlLoop {
@@ -128,6 +130,7 @@ class ControlLoop {
   void lapse(const char* reason);
   void renew(Clock::time_point now);
   void holdTargets();
+  void measureRobot();
   void fillSnapshot(Snapshot& s, double jitter);
   void sizeSnapshot(Snapshot& s);
   void rebuildModelDocument();
@@ -162,8 +165,14 @@ class ControlLoop {
 
   SnapshotBuffer snapshots_;
   std::vector<std::uint8_t> pair_active_;
-  Eigen::VectorXd q_measured_;
+  Eigen::VectorXd q_measured_, q_commanded_;
   controller::MotionStats command_stats_;  // chatter of the commanded q̇ (capstack_chatter_ticks_total)
+  // A measuring backend: the check of each measurement, and the fault that holds the robot until
+  // release_estop acknowledges it (docs/protocol.md, "Robot faults").
+  MeasurementCheck measurement_check_;
+  const char* robot_fault_ = nullptr;
+  const char* measurement_cause_ = nullptr;  // the last measurement's, nullptr: good
+  bool measured_ = false, have_command_ = false;
 
   // Control-thread state.
   std::uint64_t operator_ = 0;

@@ -139,6 +139,20 @@ std::string stateFrame(const Snapshot& s, std::uint64_t seq, const std::vector<s
   w.key("stack_version"); w.integer(s.stack_version);
   w.key("q"); w.numbers(s.q);
   w.key("qdot"); w.numbers(s.qdot);
+  w.key("q_commanded"); w.numbers(s.q_commanded);
+  w.key("robot");
+  w.open('{');
+  w.key("measured"); w.boolean(s.measured);
+  w.key("fault");
+  if (s.robot_fault) w.string(s.robot_fault);
+  else w.raw("null");
+  w.key("tracking_error");
+  if (s.measured) w.number(s.tracking_error);
+  else w.raw("null");
+  w.key("qdot_measured");
+  if (s.has_qdot_measured) w.numbers(s.qdot_measured);
+  else w.raw("null");
+  w.close('}');
   w.key("capsules");
   w.open('[');
   for (const auto& c : s.capsules) {

@@ -63,6 +63,13 @@ BackendConfig loadBackendConfig(const std::string& scenario_path) {
     if (c.backend != "kinematic" && c.backend != "mujoco")
       throw std::invalid_argument(scenario_path + ": robot.backend: unknown backend '" + c.backend + "' (kinematic, mujoco)");
   }
+  for (const auto& [key, field] : {std::pair{"tracking_limit", &MeasurementLimits::tracking},
+                                   std::pair{"limit_tolerance", &MeasurementLimits::limit_tolerance}}) {
+    if (!robot.contains(key)) continue;
+    const double v = number(robot[key], scenario_path + ": robot." + key);
+    if (!(v > 0.0)) throw std::invalid_argument(scenario_path + ": robot." + key + ": must be > 0");
+    c.limits.*field = v;
+  }
   if (robot.contains("mujoco")) {
     if (!robot["mujoco"].is_object()) throw std::invalid_argument(scenario_path + ": robot.mujoco: expected an object");
     c.mujoco = robot["mujoco"];

@@ -5,6 +5,7 @@
 //   mujoco    — MuJoCo physics (MujocoRobot), configured by the scenario's robot.mujoco.
 
 #include "loop/robot.hpp"
+#include "robot/measurement_check.hpp"
 #include "robot/mujoco_robot.hpp"
 
 #include "capstack/controller/controller.hpp"
@@ -19,6 +20,7 @@ namespace capstack::server {
 struct BackendConfig {
   std::string backend = "kinematic";
   nlohmann::json mujoco = nlohmann::json::object();  // the robot.mujoco section
+  MeasurementLimits limits;  // robot.tracking_limit, robot.limit_tolerance
 };
 
 // The robot section's backend keys of a scenario file. Throws std::invalid_argument naming the

@@ -121,6 +121,11 @@ struct Snapshot {
   std::uint64_t operator_session = 0;  // 0: nobody
   controller::TickTiming timing;
   Eigen::VectorXd q, qdot;
+  // The robot backend: the command sent after the tick, and a measuring backend's state.
+  Eigen::VectorXd q_commanded, qdot_measured;
+  bool measured = false, has_qdot_measured = false;
+  const char* robot_fault = nullptr;  // a static cause string, nullptr: none
+  double tracking_error = 0.0;
   std::vector<Eigen::Matrix<double, 7, 1>> capsules;
   std::vector<Eigen::Matrix<double, 7, 1>> links;  // [x y z qx qy qz qw] per model link, world frame
   std::vector<PairSnap> pairs;  // reserved to the pair count
