@@ -59,7 +59,10 @@ class Writer {
     out_ << "  <compiler angle=\"radian\" inertiafromgeom=\"false\"/>\n";
     out_ << "  <option timestep=\"" << num(o_.timestep) << "\" gravity=\"" << vec(o_.gravity)
          << "\" integrator=\"implicit\"/>\n";
-    out_ << "  <size nconmax=\"" << std::max(100, cm_.pairCount() / 2) << "\" njmax=\"" << std::max(500, 2 * cm_.pairCount()) << "\"/>\n";
+    // Room for several contacts per detected pair (parallel capsules give two, a box more), and
+    // four pyramid rows per contact plus the joint limits.
+    const int ncon = std::max(100, 4 * cm_.pairCount());
+    out_ << "  <size nconmax=\"" << ncon << "\" njmax=\"" << 4 * ncon + 2 * m_.nq << "\"/>\n";
     out_ << "  <worldbody>\n";
     body(0, 2);
     for (std::size_t s = 0; s < cm_.objects().size(); ++s) {
