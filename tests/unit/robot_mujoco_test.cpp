@@ -303,6 +303,89 @@ TEST(MujocoBackend, ForwardKinematicsEqualsCapstacks) {
   std::printf("[mujoco] forward kinematics: largest link position difference %.2e m over 50 configurations\n", worst);
 }
 
+// A small robot with what the bundled one lacks: a prismatic joint, a mimic joint (an equality
+// in MuJoCo), a rotated inertial frame, a link without an inertial, damping and friction, a fixed
+// tool link and a sphere-shaped capsule.
+TEST(MujocoBackend, MimicPrismaticAndFixedJoints) {
+  const std::string urdf = test::artifactPath("mjcf_features.urdf");
+  std::ofstream(urdf) << R"(<robot name="features">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0.01 0.02 0.1" rpy="0.2 0.1 -0.3"/><mass value="2"/>
+    <inertia ixx="0.03" ixy="0.001" ixz="0" iyy="0.04" iyz="0.002" izz="0.02"/></inertial></link>
+  <link name="l2"/>
+  <link name="l3"><inertial><mass value="0.5"/><inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>
+  <link name="tool"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.5" rpy="0.3 0 0"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="20" velocity="1"/></joint>
+  <joint name="j2" type="prismatic"><parent link="l1"/><child link="l2"/><origin xyz="0.1 0 0.2"/>
+    <axis xyz="1 0 0"/><limit lower="0" upper="0.3" effort="50" velocity="0.5"/><dynamics damping="2"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0 0.1 0" rpy="0 0.5 0"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="5" velocity="1"/><mimic joint="j1" multiplier="-2" offset="0.1"/>
+    <dynamics damping="0.5" friction="0.1"/></joint>
+  <joint name="fix" type="fixed"><parent link="l3"/><child link="tool"/><origin xyz="0 0 0.15" rpy="0 0 1"/></joint>
+</robot>)";
+  const model::RobotModel m = model::loadUrdfFile(urdf);
+  collision::CollisionSetup setup;
+  setup.capsules = collision::parseCapsules(R"({"format": "capstack.capsules/1", "capsules": [
+    {"name": "c1", "link": "l1", "a": [0, 0, 0], "b": [0, 0, 0.2], "radius": 0.04},
+    {"name": "c3", "link": "l3", "a": [0, 0, 0], "b": [0.1, 0, 0.1], "radius": 0.03},
+    {"name": "tip", "link": "tool", "a": [0, 0, 0.02], "b": [0, 0, 0.02], "radius": 0.02}]})", m);
+  setup.object_capacity = 2;
+  collision::CollisionMatrix cm(m, setup);
+  MujocoRobot robot(m, cm, mujocoOptions(nlohmann::json::object(), m, "robot.mujoco"), kDt, m.neutralConfiguration());
+  const mjModel* mm = robot.mjModel();
+  EXPECT_EQ(mm->njnt, 3);
+  EXPECT_EQ(mm->nu, 2);  // the mimic joint has no servo
+  EXPECT_EQ(mm->neq, 1);
+  EXPECT_EQ(mm->jnt_type[mj_name2id(mm, mjOBJ_JOINT, "j2")], mjJNT_SLIDE);
+  EXPECT_DOUBLE_EQ(mm->dof_damping[mm->jnt_dofadr[mj_name2id(mm, mjOBJ_JOINT, "j2")]], 2.0);
+  EXPECT_DOUBLE_EQ(mm->dof_frictionloss[mm->jnt_dofadr[mj_name2id(mm, mjOBJ_JOINT, "j3")]], 0.1);
+  EXPECT_DOUBLE_EQ(mm->body_mass[mj_name2id(mm, mjOBJ_BODY, "l1")], 2.0);
+  EXPECT_EQ(mm->geom_type[robot.capsuleGeoms()[2]], mjGEOM_SPHERE);
+  // The inertia about the centre of mass: MuJoCo's principal axes and moments reproduce the URDF's tensor.
+  {
+    const int b = mj_name2id(mm, mjOBJ_BODY, "l1");
+    const Eigen::Quaterniond qi(mm->body_iquat[4 * b], mm->body_iquat[4 * b + 1], mm->body_iquat[4 * b + 2], mm->body_iquat[4 * b + 3]);
+    const Eigen::Matrix3d I_mj = qi.toRotationMatrix() * Eigen::Vector3d(mm->body_inertia[3 * b], mm->body_inertia[3 * b + 1], mm->body_inertia[3 * b + 2]).asDiagonal() *
+                                 qi.toRotationMatrix().transpose();
+    Eigen::Matrix3d I_urdf;
+    I_urdf << 0.03, 0.001, 0, 0.001, 0.04, 0.002, 0, 0.002, 0.02;
+    const Eigen::Matrix3d R = (Eigen::AngleAxisd(-0.3, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitY()) *
+                               Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitX())).toRotationMatrix();
+    EXPECT_LT((I_mj - R * I_urdf * R.transpose()).norm(), 1e-7);  // MuJoCo diagonalises iteratively
+    EXPECT_NEAR(mm->body_ipos[3 * b + 2], 0.1, 1e-12);
+  }
+  kinematics::KinematicsData kin(m);
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::VectorXd q = randomConfiguration(m, rng);
+    robot.place(q);
+    kinematics::forwardKinematics(m, kin, q);
+    cm.update(kin);
+    for (std::size_t l = 1; l < m.links.size(); ++l) {
+      const Eigen::Isometry3d X = bodyPose(mm, robot.mjData(), m.links[l].name);
+      EXPECT_LT((X.matrix() - kin.X_WL[l].matrix()).norm(), 1e-9) << m.links[l].name;
+    }
+    for (std::size_t k = 0; k < cm.capsules().size(); ++k) {
+      const auto [a, b] = geomSegment(mm, robot.mjData(), robot.capsuleGeoms()[k]);
+      const int ci = static_cast<int>(k);
+      EXPECT_LT(std::min((a - cm.segmentStart(ci)).norm() + (b - cm.segmentEnd(ci)).norm(),
+                         (b - cm.segmentStart(ci)).norm() + (a - cm.segmentEnd(ci)).norm()), 1e-9)
+          << cm.capsules()[k].name;
+    }
+  }
+  // The servos hold the robot still against gravity at a commanded configuration.
+  Eigen::VectorXd q = m.neutralConfiguration();
+  q[m.qIndex("j1")] = 0.4;
+  q[m.qIndex("j2")] = 0.1;
+  robot.place(q);
+  Eigen::VectorXd measured(m.nq);
+  for (int k = 0; k < 250; ++k) robot.write(q, Eigen::VectorXd::Zero(m.nq));
+  robot.read(measured);
+  EXPECT_LT((measured - q).cwiseAbs().maxCoeff(), 1e-3);
+  EXPECT_TRUE(robot.stats().finite);
+}
+
 // MuJoCo's contact distances (the monitor below relies on them) equal capstack's exact ones, for
 // robot pairs and for an obstacle moved as a mocap body.
 TEST(MujocoBackend, ContactDistancesAgreeWithCapstack) {
