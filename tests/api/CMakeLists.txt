@@ -29,7 +29,7 @@ capstack_api_tests(SCRIPT test_state_frames.py GROUPS Links ObjectSlot)
 # Marker perception end to end: frames rendered by capstack-tag-sequence.
 capstack_api_tests(SCRIPT test_markers.py TIMEOUT 300 GROUPS Markers MarkersToken MarkersRoles MarkersLinkCamera MarkersCapture MarkersRecord)
 # Skeleton teleoperation end to end; the demo replay takes ~25 s.
-capstack_api_tests(SCRIPT test_skeleton.py PREFIX Skeleton TIMEOUT 240 GROUPS Formats BadInput Drop Demo Record)
+capstack_api_tests(SCRIPT test_skeleton.py PREFIX Skeleton TIMEOUT 240 GROUPS Formats BadInput Drop Demo Record Gate Acks Lag)
 # Motion quality at the full stream rate (500 Hz): our own distances, FK and accelerations from
 # the streamed frames; Geometry is the no-server self-check of that code.
 capstack_api_tests(SCRIPT test_motion_quality.py PREFIX Motion TIMEOUT 240

@@ -261,6 +261,138 @@ class SkeletonDropTest(SkeletonServerTest):
         self.run_async(body())
 
 
+class SkeletonGateTest(SkeletonServerTest):
+    """Tracker outliers through the server: rejected before the filter, named in acks and events."""
+
+    def test_outliers_are_rejected_named_and_move_no_target(self):
+        async def body():
+            c = await self.operator()
+            t0 = time.time()
+            i = 0
+
+            async def send(joints=OPERATOR, confidence=None):
+                nonlocal i
+                msg = frame("joints", t0 + i / 30.0, joints=joints)
+                if confidence:
+                    msg["confidence"] = confidence
+                i += 1
+                a = await c.call(dict(msg, id=f"g{i}"))
+                self.assertEqual(a["type"], "ack", a)
+                await asyncio.sleep(1 / 30.0)
+                return a
+
+            for _ in range(30):
+                await send()
+            before = (await c.fresh_state())["skeleton"]["targets"]
+            # One frame with the right shoulder 100 m away, then valid frames again.
+            a = await send(dict(OPERATOR, right_shoulder=(100.0, -0.2, 1.4)))
+            self.assertEqual(a["rejected"], {"right_shoulder": "speed"}, a)
+            self.assertEqual(a["targets"], 0, "the torso is an input of every target: all hold")
+            self.assertEqual(sorted(a["held"]), sorted(before), a)
+            e = await c.event("skeleton_rejected")
+            self.assertEqual(e["joints"], {"right_shoulder": "speed"})
+            worst = 0.0
+            for _ in range(10):
+                a = await send()
+                self.assertEqual(a["targets"], 4, a)
+                self.assertEqual(a["rejected"], {}, a)
+                s = (await c.fresh_state())["skeleton"]
+                worst = max(worst, max(dist(s["targets"][k], before[k]) for k in before))
+            self.assertLess(worst, 0.02, "no target moved more than 2 cm because of the outlier")
+            self.assertEqual(s["gate"]["right_shoulder"], "ok")
+            self.assertEqual(s["rejections"]["right_shoulder"], 1)
+            e = await c.event("skeleton_recovered")
+            self.assertEqual(e["joints"], ["right_shoulder"])
+            # The left wrist lost for 1 s (confidence 0): held for hold_time, then dropped by name.
+            for _ in range(30):
+                a = await send(confidence={"left_wrist": 0.0})
+                self.assertIn("left_wrist", a["rejected"])
+            e = await c.event("skeleton_dropped")
+            self.assertEqual(e["joints"], ["left_wrist"])
+            self.assertEqual(e["targets"], ["left_wrist"])
+            s = await c.fresh_state()
+            self.assertEqual(s["skeleton"]["gate"]["left_wrist"], "dropped")
+            self.assertIsNone(s["skeleton"]["targets"]["left_wrist"])
+            self.assertIsNone(s["targets"]["skeleton"]["points"]["left_wrist"], "the task's target is cleared")
+            self.assertEqual(a["targets"], 3, a)
+            a = await send()
+            self.assertEqual(sorted(a["set"]), sorted(before), "the wrist is back")
+            await c.close()
+        self.run_async(body())
+
+
+class SkeletonAcksTest(SkeletonServerTest):
+    """An ack reports exactly which targets the frame set; a frame that set none is not counted."""
+
+    def test_partial_and_degenerate_frames(self):
+        async def body():
+            c = await self.operator()
+            t0 = time.time()
+            left_arm = {k: OPERATOR[k] for k in ("left_shoulder", "left_elbow", "left_wrist")}
+            same = {k: (0.4, 0.5, 1.0) for k in OPERATOR}
+            n = 0
+
+            async def send(joints):
+                nonlocal n
+                n += 1
+                a = await c.call(dict(frame("joints", t0 + n / 30.0, joints=joints), id=f"a{n}"))
+                self.assertEqual(a["type"], "ack", a)
+                return a
+
+            for joints in (left_arm, same):  # before any applied frame
+                a = await send(joints)
+                self.assertEqual((a["frame"], a["applied"], a["torso"], a["targets"], a["set"]), (0, False, False, 0, []), a)
+            s = await c.fresh_state()
+            self.assertNotIn("skeleton", s, "nothing applied: no skeleton in the state")
+            await c.call({"type": "skeleton_clear", "id": "clear"})
+            a = await send(OPERATOR)
+            self.assertEqual((a["frame"], a["applied"], a["torso"], a["targets"]), (1, True, True, 4), a)
+            self.assertEqual(sorted(a["set"]), ["left_elbow", "left_wrist", "right_elbow", "right_wrist"])
+            for joints in (left_arm, same):  # after: the targets hold, the counter does not move
+                a = await send(joints)
+                self.assertEqual((a["frame"], a["applied"], a["torso"], a["targets"], a["set"]), (1, False, False, 0, []), a)
+                self.assertEqual(len(a["held"]), 4, a)
+            self.assertEqual(set(a["rejected"]), set(OPERATOR), "identical keypoints jump away: all rejected")
+            s = await c.fresh_state()
+            self.assertEqual(s["skeleton"]["frames"], 1)
+            # Only the left arm's points of a valid frame: the right arm holds, the ack names the left.
+            a = await send(dict(OPERATOR, right_elbow=OPERATOR["right_elbow"]))
+            self.assertEqual(a["targets"], 4, a)
+            msg = frame("joints", t0 + (n + 1) / 30.0)
+            msg["confidence"] = {"right_elbow": 0.1}
+            a = await c.call(dict(msg, id="partial"))
+            self.assertEqual(sorted(a["set"]), ["left_elbow", "left_wrist"], a)
+            self.assertEqual(sorted(a["held"]), ["right_elbow", "right_wrist"], a)
+            self.assertEqual(a["frame"], 3)
+            await c.close()
+        self.run_async(body())
+
+
+# The right forearm folded onto the upper arm (a 175° bend): more than the robot's elbow allows
+# (arm_right_4_joint flexes to 2.3 rad); the wrist (weight 1) gets close, the elbow (0.3) stalls.
+FOLDED = dict(OPERATOR, right_elbow=(0.0, -0.2, 1.1), right_wrist=(0.02, -0.2, 1.35))
+
+
+class SkeletonLagTest(SkeletonServerTest):
+    def test_the_elbow_at_its_limit_is_named(self):
+        async def body():
+            c = await self.operator()
+            await self.stream(c, "joints", 1.5, joints=FOLDED)
+            s = await c.fresh_state()
+            lag = s["skeleton"]["lag"]
+            self.assertEqual(set(lag), {"left_elbow", "left_wrist", "right_elbow", "right_wrist"})
+            pts, cur = s["targets"]["skeleton"]["points"], s["targets"]["skeleton"]["current"]
+            self.assertAlmostEqual(lag["right_elbow"]["distance"], dist(pts["right_elbow"], cur["right_elbow"]), delta=0.01)
+            self.assertGreater(lag["right_elbow"]["distance"], 0.03, lag)
+            self.assertEqual(lag["right_elbow"]["limit"], {"kind": "joint_limit", "joint": "arm_right_4_joint", "side": "upper"}, lag)
+            names = [j["name"] for j in self.model()["joints"]]
+            self.assertGreater(s["q"][names.index("arm_right_4_joint")], 2.3 - 0.05, "the elbow is at its flexion limit")
+            self.assertIsNone(lag["left_wrist"]["limit"], "the straight left arm reaches its target")
+            self.assertLess(lag["left_wrist"]["distance"], 0.02, lag)
+            await c.close()
+        self.run_async(body())
+
+
 class SkeletonDemoTest(SkeletonServerTest):
     """The demo motion through clients/replay.py; an observer records every state frame."""
 

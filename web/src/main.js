@@ -11,6 +11,7 @@ import { SensorsPanel } from './sensors.js';
 import { PerfMeter } from './perf.js';
 import { CameraView } from './camera_view.js';
 import { SkeletonOverlay } from './skeleton_overlay.js';
+import { SkeletonLag } from './skeleton_lag.js';
 
 const $ = (id) => document.getElementById(id);
 const TELEOP_PERIOD = 40; // ms between set_targets while dragging (25 Hz)
@@ -52,6 +53,7 @@ class App {
     this.sensors = new SensorsPanel(this.view);
     this.cameraView = new CameraView();
     this.skeleton = new SkeletonOverlay(this.view, $('skeleton-status'));
+    this.skeletonLag = new SkeletonLag(this.skeleton.statusEl);
     this.plots = {
       dist: new Plot($('plot-dist'), { title: 'Pair distance', unit: ' cm', scale: 100, digits: 1, min: 0, empty: 'select pairs in the collision matrix' }),
       err: new Plot($('plot-err'), { title: 'Task error', log: true, unit: '' }),
@@ -197,6 +199,7 @@ class App {
     this.sensors.onState(s);
     this.cameraView.onState(s);
     this.skeleton.onState(s);
+    this.skeletonLag.onState(s);
   }
 
   onEvent(ev) {

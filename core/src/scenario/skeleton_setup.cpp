@@ -41,7 +41,7 @@ void arm(const json& j, retargeting::RobotArmLinks& links, const std::string& wh
 
 SkeletonSetup parseSkeletonSetup(const json& j, SkeletonSetup s, const std::string& where) {
   onlyKeys(j, {"task", "gaze_task", "yield", "reference", "min_confidence", "filter", "max_jump", "reach_fraction", "scaling",
-               "median_window", "max_velocity", "links", "sources"},
+               "median_window", "max_velocity", "links", "sources", "outliers", "straight_arm"},
            where);
   auto& r = s.retarget;
   if (j.contains("task")) s.task = string(j, "task", where);
@@ -79,6 +79,28 @@ SkeletonSetup parseSkeletonSetup(const json& j, SkeletonSetup s, const std::stri
     if (!j["median_window"].is_number_integer() || j["median_window"].get<long long>() < 1 || j["median_window"].get<long long>() > 1000)
       throw std::invalid_argument(where + ".median_window: expected an integer in [1, 1000]");
     r.median_window = j["median_window"].get<int>();
+  }
+  if (j.contains("outliers")) {
+    const json& o = j["outliers"];
+    const std::string w = where + ".outliers";
+    onlyKeys(o, {"max_speed", "bone_tolerance", "hold_time", "bone_window"}, w);
+    r.outliers.max_speed = positive(o, "max_speed", r.outliers.max_speed, w);
+    r.outliers.bone_tolerance = positive(o, "bone_tolerance", r.outliers.bone_tolerance, w);
+    r.outliers.hold_time = positive(o, "hold_time", r.outliers.hold_time, w, true);
+    if (o.contains("bone_window")) {
+      if (!o["bone_window"].is_number_integer() || o["bone_window"].get<long long>() < 1 || o["bone_window"].get<long long>() > 1000)
+        throw std::invalid_argument(w + ".bone_window: expected an integer in [1, 1000]");
+      r.outliers.bone_window = o["bone_window"].get<int>();
+    }
+  }
+  if (j.contains("straight_arm")) {
+    const json& a = j["straight_arm"];
+    const std::string w = where + ".straight_arm";
+    onlyKeys(a, {"below", "above"}, w);
+    r.straight_below = positive(a, "below", r.straight_below, w, true);
+    r.straight_above = positive(a, "above", r.straight_above, w, true);
+    if (r.straight_above < r.straight_below) throw std::invalid_argument(w + ": above must be >= below");
+    if (r.straight_above > 3.0) throw std::invalid_argument(w + ".above: must be <= 3 rad");
   }
   if (j.contains("scaling")) {
     const auto m = retargeting::scalingFromName(string(j, "scaling", where));
@@ -144,6 +166,9 @@ json toJson(const SkeletonSetup& s) {
           {"reach_fraction", r.reach_fraction},
           {"scaling", retargeting::toString(r.scaling)},
           {"median_window", r.median_window},
+          {"outliers", {{"max_speed", r.outliers.max_speed}, {"bone_tolerance", r.outliers.bone_tolerance},
+                        {"hold_time", r.outliers.hold_time}, {"bone_window", r.outliers.bone_window}}},
+          {"straight_arm", {{"below", r.straight_below}, {"above", r.straight_above}}},
           {"links", {{"torso", r.torso_link}, {"head", r.head_link}, {"left", armJson(r.left)}, {"right", armJson(r.right)}}},
           {"sources", sources}};
 }

@@ -603,6 +603,10 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
           try {
             if constexpr (std::is_same_v<T, pr::SkeletonFrame>) {
               json r = skeleton_.frame(cmd, received_, unixNow(), c);
+              for (json& e : skeleton_.takeEvents()) {
+                e["session"] = session;
+                event(std::move(e));
+              }
               renew(now);
               return r;
             } else if constexpr (std::is_same_v<T, pr::SkeletonCalibrate>) {
@@ -783,6 +787,7 @@ void ControlLoop::fillSnapshot(Snapshot& s, double jitter) {
 
   // Fixed-size copy; the source name fits the reserved capacity (at most 64 characters).
   s.skeleton = skeleton_.snap();
+  skeleton_.lagReport(c, s.skeleton);
 
   std::size_t ti = 0;
   for (std::size_t li = 0; li < s.levels.size(); ++li) {

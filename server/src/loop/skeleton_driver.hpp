@@ -13,6 +13,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <memory>
 #include <optional>
 #include <string>
@@ -47,6 +48,19 @@ class SkeletonDriver {
   bool ownsArms() const { return snap_.frames > 0; }
   bool yields(const std::string& task) const;
 
+  // Per retargeted point with a target: its distance to the target and, when that exceeds
+  // kLagDistance, the limiting constraint — an active row of a level above the skeleton task on
+  // the point's arm: a collision pair with a link of that arm, else a joint bound of a joint that
+  // moves the point (JointLimit within kLimitMargin of that position limit, else its velocity or
+  // acceleration bound). Reads the last tick's solution; allocates nothing.
+  void lagReport(const controller::Controller& c, SkeletonSnap& s) const;
+  static constexpr double kLagDistance = 0.02;  // [m]
+  static constexpr double kLimitMargin = 0.05;  // [rad] or [m]
+
+  // Events of the frames applied since the last call (skeleton_rejected, skeleton_dropped,
+  // skeleton_recovered), for the loop to broadcast.
+  std::vector<nlohmann::json> takeEvents();
+
   const scenario::SkeletonSetup& setup() const { return setup_; }
   const SkeletonSnap& snap() const { return snap_; }
 
@@ -57,6 +71,7 @@ class SkeletonDriver {
   // like the operator's; without (clear), or for other links, it holds where it is.
   void yieldTasks(controller::Controller& c, const retargeting::RetargetOutput* out) const;
   void resolveArmLinks(const model::RobotModel& model);
+  void gateEvents(const nlohmann::json& dropped_targets);
   int armOfLink(const model::RobotModel& model, int link) const;
 
   scenario::SkeletonSetup setup_;
@@ -66,7 +81,10 @@ class SkeletonDriver {
   double last_received_ = 0.0;
   std::vector<Eigen::Vector3d> points_;  // scratch, reserved to the largest frame
   int wrist_links_[2] = {-1, -1};        // the retargeter's wrist links (left, right)
+  int arm_roots_[2] = {-1, -1};          // joint moving each arm's shoulder link: a link is in the arm when it moves it
   SkeletonSnap snap_;
+  std::array<retargeting::KeypointState, retargeting::kBodyJointCount> gate_before_{};
+  std::vector<nlohmann::json> events_;
 };
 
 }  // namespace capstack::server

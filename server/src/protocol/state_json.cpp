@@ -364,12 +364,59 @@ std::string stateFrame(const Snapshot& s, std::uint64_t seq, const std::vector<s
     w.close('}');
     w.key("clamped");
     w.open('{');
-    w.key("left_wrist"); w.boolean(k.clamped[1]);
-    w.key("right_wrist"); w.boolean(k.clamped[3]);
+    for (int t = 0; t < SkeletonSnap::kTargets; ++t) {
+      w.key(kTargetNames[t]);
+      w.boolean(k.clamped[static_cast<std::size_t>(t)]);
+    }
+    w.close('}');
+    w.key("gate");
+    w.open('{');
+    for (int j = 0; j < retargeting::kBodyJointCount; ++j) {
+      w.key(retargeting::toString(static_cast<retargeting::BodyJoint>(j)));
+      w.string(retargeting::toString(k.gate[static_cast<std::size_t>(j)]));
+    }
+    w.close('}');
+    w.key("rejections");
+    w.open('{');
+    for (int j = 0; j < retargeting::kBodyJointCount; ++j) {
+      w.key(retargeting::toString(static_cast<retargeting::BodyJoint>(j)));
+      w.integer(k.rejections[static_cast<std::size_t>(j)]);
+    }
     w.close('}');
     w.key("gaze");
     if (k.gaze) w.vec3(*k.gaze);
     else w.raw("null");
+    w.key("lag");
+    w.open('{');
+    for (int t = 0; t < SkeletonSnap::kTargets; ++t) {
+      const LagSnap& l = k.lag[static_cast<std::size_t>(t)];
+      if (!k.has_target[static_cast<std::size_t>(t)]) continue;
+      w.key(kTargetNames[t]);
+      w.open('{');
+      w.key("distance"); w.number(l.distance);
+      w.key("limit");
+      switch (l.limit) {
+        case LagSnap::Limit::None: w.raw("null"); break;
+        case LagSnap::Limit::JointLimit:
+        case LagSnap::Limit::Velocity:
+          w.open('{');
+          w.key("kind"); w.string(l.limit == LagSnap::Limit::JointLimit ? "joint_limit" : "velocity");
+          w.key("joint"); w.string(l.joint ? l.joint : "");
+          if (l.limit == LagSnap::Limit::JointLimit) {
+            w.key("side"); w.string(l.upper ? "upper" : "lower");
+          }
+          w.close('}');
+          break;
+        case LagSnap::Limit::Collision:
+          w.open('{');
+          w.key("kind"); w.string("collision");
+          w.key("pair"); w.string(pair_names[static_cast<std::size_t>(l.pair)]);
+          w.close('}');
+          break;
+      }
+      w.close('}');
+    }
+    w.close('}');
     w.key("operator_lengths");
     w.open('{');
     w.key("left_upper"); w.number(k.operator_lengths[0]);

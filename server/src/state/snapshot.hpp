@@ -5,6 +5,7 @@
 
 #include "capstack/controller/controller.hpp"
 #include "capstack/retargeting/body_pose.hpp"
+#include "capstack/retargeting/outlier_gate.hpp"
 
 #include <Eigen/Geometry>
 
@@ -86,6 +87,17 @@ struct TaskSnap {
   std::vector<Eigen::Vector3d> point_current;  // multi-point: where the points are
 };
 
+// Why a retargeted point lags its target: the constraint of a level above the skeleton task that
+// is active and acts on the point's arm (filled every tick while the stream drives the robot).
+struct LagSnap {
+  enum class Limit : std::uint8_t { None, JointLimit, Velocity, Collision };
+  double distance = 0.0;  // robot point → its target [m]
+  Limit limit = Limit::None;
+  const char* joint = nullptr;  // JointLimit, Velocity: the joint's name (the model's, it outlives snapshots)
+  bool upper = false;     // JointLimit: at the upper limit
+  int pair = -1;          // Collision: collision pair index
+};
+
 // The skeleton stream as the loop last applied it (fixed size: copying it does not allocate).
 struct SkeletonSnap {
   static constexpr int kTargets = 4;  // left_elbow, left_wrist, right_elbow, right_wrist
@@ -98,9 +110,12 @@ struct SkeletonSnap {
   std::array<Eigen::Vector3d, retargeting::kBodyJointCount> keypoints{};
   std::array<double, retargeting::kBodyJointCount> confidence{};
   std::array<Eigen::Vector3d, kTargets> targets{};
-  std::array<bool, kTargets> has_target{}, clamped{};
+  std::array<bool, kTargets> has_target{}, clamped{};  // clamped: pulled into the robot's workspace
+  std::array<retargeting::KeypointState, retargeting::kBodyJointCount> gate{};  // outlier gate per joint
+  std::array<std::uint64_t, retargeting::kBodyJointCount> rejections{};      // rejected samples per joint
   std::optional<Eigen::Vector3d> gaze;
   std::array<double, 4> operator_lengths{};  // left upper, left fore, right upper, right fore [m]
+  std::array<LagSnap, kTargets> lag{};        // per tick, see SkeletonDriver::lagReport
 };
 
 struct LevelSnap {

@@ -22,6 +22,9 @@ class OneEuroFilter {
   void reset() { initialised_ = false; }
   const OneEuroParams& params() const { return params_; }
   void setParams(const OneEuroParams& p) { params_ = p; }
+  bool initialised() const { return initialised_; }
+  const Eigen::Vector3d& value() const { return x_prev_; }       // the last output
+  const Eigen::Vector3d& derivative() const { return dx_prev_; } // its filtered rate [unit/s]
 
  private:
   OneEuroParams params_;
