@@ -10,8 +10,8 @@ import { SERIES } from './colors.js';
 import { SensorsPanel } from './sensors.js';
 import { PerfMeter } from './perf.js';
 import { CameraView } from './camera_view.js';
-import { SkeletonOverlay } from './skeleton_overlay.js';
 import { SkeletonLag } from './skeleton_lag.js';
+import { SkeletonOverlay } from './skeleton_overlay.js';
 
 const $ = (id) => document.getElementById(id);
 const TELEOP_PERIOD = 40; // ms between set_targets while dragging (25 Hz)
