@@ -10,6 +10,7 @@ import { SERIES, BAND_HEX } from './colors.js';
 import { SensorsPanel } from './sensors.js';
 import { PerfMeter } from './perf.js';
 import { CameraView } from './camera_view.js';
+import { SkeletonLag } from './skeleton_lag.js';
 import { SkeletonOverlay } from './skeleton_overlay.js';
 import { pairLabel, cm, errorUnit, clock } from './names.js';
 
@@ -57,6 +58,7 @@ class App {
     this.cameraView = new CameraView();
     this.cameraView.onImage = () => this.sensors.cameraImage();
     this.skeleton = new SkeletonOverlay(this.view, $('skeleton-status'));
+    this.skeletonLag = new SkeletonLag(this.skeleton.statusEl);
     this.plots = {
       dist: new Plot($('plot-dist'), { title: 'Pair distance [cm]', unit: ' cm', scale: 100, digits: 1, min: 0, empty: 'select pairs in the collision matrix', missing: 'culled' }),
       err: new Plot($('plot-err'), { title: 'Task error [m or rad]', log: true, unit: '' }),
@@ -206,6 +208,7 @@ class App {
     this.sensors.onState(s);
     this.cameraView.onState(s);
     this.skeleton.onState(s);
+    this.skeletonLag.onState(s);
   }
 
   onEvent(ev) {
