@@ -255,7 +255,6 @@ TEST(LinkCapsules, CylinderWithEndSpheresIsOneCapsuleAndOthersAreFitted) {
       "<collision><origin xyz=\"0 0 0.4\"/><geometry><sphere radius=\"0.05\"/></geometry></collision>"
       "<collision><origin xyz=\"0 0 0\"/><geometry><sphere radius=\"0.05\"/></geometry></collision>"
       "<collision><origin xyz=\"1 0 0\"/><geometry><box size=\"0.1 0.1 0.5\"/></geometry></collision>"
-      "<collision><geometry><mesh filename=\"package://x/y.stl\"/></geometry></collision>"
       "</link></robot>");
   const auto derived = collision::capsulesFromCollisionGeometry(m);
   ASSERT_EQ(derived.capsules.size(), 2u);
@@ -271,8 +270,7 @@ TEST(LinkCapsules, CylinderWithEndSpheresIsOneCapsuleAndOthersAreFitted) {
     const double t = std::clamp((corner - box.a_L).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
     EXPECT_LE((corner - (box.a_L + t * ab)).norm(), box.radius + 1e-12);
   }
-  ASSERT_EQ(derived.notes.size(), 1u);
-  EXPECT_THAT(derived.notes[0], HasSubstr("mesh"));
+  EXPECT_TRUE(derived.notes.empty());  // meshes: tests/unit/mesh_fit_test.cpp
 }
 
 TEST(LinkCapsules, PandaCapsulesRecognisedFromCylindersAndSpheres) {

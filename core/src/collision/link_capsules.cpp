@@ -1,10 +1,13 @@
 #include "capstack/collision/link_capsules.hpp"
 
+#include "capstack/fitting/capsule_cache.hpp"
 #include "capstack/geometry/capsule_fit.hpp"
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -74,6 +77,27 @@ std::vector<LinkCapsule> loadCapsuleFile(const std::string& path, const model::R
 }
 
 DerivedCapsules capsulesFromCollisionGeometry(const model::RobotModel& model) {
+  DeriveOptions options;
+  options.cache_dir = fitting::defaultCacheDir();
+  return capsulesFromCollisionGeometry(model, options);
+}
+
+std::string capsuleFileJson(const std::vector<LinkCapsule>& capsules, const model::RobotModel& model) {
+  auto vec = [](const Eigen::Vector3d& v) {
+    auto round = [](double x) { return std::round(x * 1e9) / 1e9; };  // nm: readable, still covering after the radius margin
+    return nlohmann::json::array({round(v.x()), round(v.y()), round(v.z())});
+  };
+  std::string out = "{ \"format\": \"capstack.capsules/1\", \"capsules\": [\n";
+  for (std::size_t i = 0; i < capsules.size(); ++i) {
+    const LinkCapsule& c = capsules[i];
+    const nlohmann::json j = {{"name", c.name}, {"link", model.links[static_cast<std::size_t>(c.link)].name},
+                              {"a", vec(c.a_L)}, {"b", vec(c.b_L)}, {"radius", std::ceil((c.radius + 2e-9) * 1e9) / 1e9}};
+    out += "  " + j.dump() + (i + 1 < capsules.size() ? ",\n" : "\n");
+  }
+  return out + "] }\n";
+}
+
+DerivedCapsules capsulesFromCollisionGeometry(const model::RobotModel& model, const DeriveOptions& options) {
   DerivedCapsules out;
   for (std::size_t li = 0; li < model.links.size(); ++li) {
     const model::Link& link = model.links[li];
@@ -114,9 +138,25 @@ DerivedCapsules capsulesFromCollisionGeometry(const model::RobotModel& model) {
         case CollisionGeometry::Kind::Cylinder: add(geometry::fit_capsule(geometry::Cylinder{g.radius, g.length}, g.X_LG)); break;
         case CollisionGeometry::Kind::Sphere: add(geometry::fit_capsule(geometry::Sphere{g.radius}, g.X_LG)); break;
         case CollisionGeometry::Kind::Box: add(geometry::fit_capsule(geometry::Box{g.box_size}, g.X_LG)); break;
-        case CollisionGeometry::Kind::Mesh:
-          out.notes.push_back("link '" + link.name + "': mesh '" + g.mesh_uri + "' skipped (give capsules in a capsule file)");
+        case CollisionGeometry::Kind::Mesh: {
+          const std::string where = model.source + ": link '" + link.name + "': collision mesh '" + g.mesh_uri + "'";
+          if (g.mesh_path.empty())
+            throw ModelError(where + ": unknown package (map it in robot.packages or put it on ROS_PACKAGE_PATH)");
+          fitting::CachedFit fit;
+          try {
+            fit = fitting::fitMeshFile(g.mesh_path, g.mesh_scale, options.fit, options.cache_dir);
+          } catch (const ModelError& e) {
+            throw ModelError(where + ": " + e.what());
+          }
+          for (const geometry::CapsuleSegment& c : fit.fit.capsules) add({g.X_LG * c.p0, g.X_LG * c.p1, c.radius});
+          out.meshes.push_back({link.name, g.mesh_uri, g.mesh_path, static_cast<int>(fit.fit.capsules.size()),
+                                fit.fit.capsule_volume, fit.fit.hull_volume, fit.from_cache});
+          char ratio[32];
+          std::snprintf(ratio, sizeof ratio, "%.2f", fit.fit.capsule_volume / std::max(fit.fit.hull_volume, 1e-300));
+          out.notes.push_back("link '" + link.name + "': " + std::to_string(fit.fit.capsules.size()) + " capsule(s) fitted to mesh '" +
+                              g.mesh_uri + "' (capsule/hull volume " + ratio + (fit.from_cache ? ", from the cache)" : ")"));
           break;
+        }
       }
     }
   }

@@ -5,7 +5,9 @@
 #include <tinyxml2.h>
 #include <urdf_parser/urdf_parser.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -195,6 +197,7 @@ CollisionGeometry fromUrdf(const urdf::Collision& c, const std::string& link, co
       g.kind = CollisionGeometry::Kind::Mesh;
       g.mesh_uri = m.filename;
       g.mesh_path = resolveUri(m.filename, packages, base_dir);
+      g.mesh_scale = Eigen::Vector3d(m.scale.x, m.scale.y, m.scale.z);
       break;
     }
   }
@@ -321,7 +324,39 @@ RobotModel build(const std::string& xml, const PackageMap& packages, const std::
 
 }  // namespace
 
+PackageSearchPath PackageSearchPath::fromEnvironment() {
+  auto split = [](const char* v) {
+    std::vector<std::string> out;
+    if (v == nullptr) return out;
+    std::string s = v;
+    for (std::size_t start = 0; start <= s.size();) {
+      const std::size_t end = std::min(s.find(':', start), s.size());
+      if (end > start) out.push_back(s.substr(start, end - start));
+      start = end + 1;
+    }
+    return out;
+  };
+  return {split(std::getenv("ROS_PACKAGE_PATH")), split(std::getenv("AMENT_PREFIX_PATH"))};
+}
+
+std::string PackageSearchPath::find(const std::string& package) const {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  for (const std::string& d : package_dirs) {
+    if (fs::path(d).filename() == package && fs::is_directory(d, ec)) return d;
+    if (fs::is_directory(fs::path(d) / package, ec)) return (fs::path(d) / package).string();
+  }
+  for (const std::string& p : prefixes)
+    if (fs::is_directory(fs::path(p) / "share" / package, ec)) return (fs::path(p) / "share" / package).string();
+  return "";
+}
+
 std::string resolveUri(const std::string& uri, const PackageMap& packages, const std::string& base_dir) {
+  return resolveUri(uri, packages, base_dir, PackageSearchPath::fromEnvironment());
+}
+
+std::string resolveUri(const std::string& uri, const PackageMap& packages, const std::string& base_dir,
+                       const PackageSearchPath& search) {
   const std::string pkg_prefix = "package://";
   const std::string file_prefix = "file://";
   if (uri.rfind(pkg_prefix, 0) == 0) {
@@ -329,8 +364,9 @@ std::string resolveUri(const std::string& uri, const PackageMap& packages, const
     const std::size_t slash = rest.find('/');
     const std::string pkg = rest.substr(0, slash);
     const auto it = packages.find(pkg);
-    if (it == packages.end()) return "";
-    return slash == std::string::npos ? it->second : (std::filesystem::path(it->second) / rest.substr(slash + 1)).string();
+    const std::string dir = it != packages.end() ? it->second : search.find(pkg);
+    if (dir.empty()) return "";
+    return slash == std::string::npos ? dir : (std::filesystem::path(dir) / rest.substr(slash + 1)).string();
   }
   if (uri.rfind(file_prefix, 0) == 0) return uri.substr(file_prefix.size());
   if (!uri.empty() && uri[0] == '/') return uri;

@@ -1,6 +1,7 @@
 #pragma once
 // The robot's capsule decomposition: capsules fixed on links, and where they come from.
 
+#include "capstack/fitting/mesh_capsule_fit.hpp"
 #include "capstack/model/robot_model.hpp"
 
 #include <Eigen/Core>
@@ -30,12 +31,31 @@ std::vector<LinkCapsule> parseCapsules(const std::string& json_text, const model
 //  - <capsule> elements as they are;
 //  - a <cylinder> with a <sphere> of the same radius on each end cap (the convention some URDFs use
 //    for capsules, e.g. the Panda) becomes one capsule, the three elements consumed;
-//  - remaining boxes, cylinders and spheres get a fitted capsule that covers them.
-// Meshes are skipped and reported in `notes`. Names are "<link>" or "<link>_<k>" for k > 0.
+//  - remaining boxes, cylinders and spheres get a fitted capsule that covers them;
+//  - meshes (STL, COLLADA, OBJ) get up to fit.max_capsules covering capsules (fitting/), cached in
+//    cache_dir (fitting/capsule_cache.hpp; "" = no cache).
+// Names are "<link>" or "<link>_<k>" for k > 0. Throws model::ModelError naming the URDF, the link
+// and the mesh URI when a collision mesh cannot be resolved or read.
+struct MeshFitReport {
+  std::string link, mesh_uri, mesh_path;
+  int capsules = 0;
+  double capsule_volume = 0.0;  // Σ of this element's capsules [m³]
+  double hull_volume = 0.0;     // the mesh's convex hull [m³]
+  bool from_cache = false;
+};
 struct DerivedCapsules {
   std::vector<LinkCapsule> capsules;
+  std::vector<MeshFitReport> meshes;  // one per mesh collision element
   std::vector<std::string> notes;
 };
+struct DeriveOptions {
+  fitting::FitOptions fit;
+  std::string cache_dir;  // capsulesFromCollisionGeometry(model) uses fitting::defaultCacheDir()
+};
 DerivedCapsules capsulesFromCollisionGeometry(const model::RobotModel& model);
+DerivedCapsules capsulesFromCollisionGeometry(const model::RobotModel& model, const DeriveOptions& options);
+
+// A capsule file (capstack.capsules/1) holding `capsules`, for review and for robot.capsules.
+std::string capsuleFileJson(const std::vector<LinkCapsule>& capsules, const model::RobotModel& model);
 
 }  // namespace capstack::collision

@@ -24,6 +24,7 @@ struct CollisionGeometry {
   Eigen::Vector3d box_size = Eigen::Vector3d::Zero();    // full edge lengths [m]
   std::string mesh_uri;         // as written
   std::string mesh_path;        // resolved file path ("" when it could not be resolved)
+  Eigen::Vector3d mesh_scale = Eigen::Vector3d::Ones();  // <mesh scale="x y z">
 };
 
 struct Link {
@@ -89,6 +90,16 @@ struct RobotModel {
 // package name -> directory, for package:// mesh URIs.
 using PackageMap = std::map<std::string, std::string>;
 
+// Directories searched for a package the PackageMap does not name, in order: each entry of
+// ROS_PACKAGE_PATH (the package is the entry itself when its folder is named like the package, or
+// the sub-folder <entry>/<name>), then <prefix>/share/<name> for each entry of AMENT_PREFIX_PATH.
+struct PackageSearchPath {
+  std::vector<std::string> package_dirs;  // ROS_PACKAGE_PATH-style
+  std::vector<std::string> prefixes;      // AMENT_PREFIX_PATH-style
+  static PackageSearchPath fromEnvironment();
+  std::string find(const std::string& package) const;  // "" when absent
+};
+
 // Parse a URDF. Throws ModelError with file/link/joint context on malformed XML, missing links,
 // several roots, cycles, zero axes, bad limits or mimic references. <capsule> collision elements,
 // which urdfdom drops silently, are read by our own pass and kept as CollisionGeometry::Capsule.
@@ -96,8 +107,11 @@ RobotModel loadUrdfFile(const std::string& path, const PackageMap& packages = {}
 RobotModel loadUrdfString(const std::string& xml, const PackageMap& packages = {},
                           const std::string& source = "<string>");
 
-// Resolve package://pkg/rel, file:///abs and plain paths (relative to base_dir). Returns "" when the
-// package is unknown. Does not check that the file exists.
+// Resolve package://pkg/rel (through `packages`, then the environment's PackageSearchPath),
+// file:///abs and plain paths (relative to base_dir). Returns "" when the package is unknown. Does
+// not check that the file exists.
 std::string resolveUri(const std::string& uri, const PackageMap& packages, const std::string& base_dir);
+std::string resolveUri(const std::string& uri, const PackageMap& packages, const std::string& base_dir,
+                       const PackageSearchPath& search);
 
 }  // namespace capstack::model
