@@ -313,6 +313,11 @@ TEST(SharedRobots, PandaMeshesAreCoveredAndCompareToFrankasCapsules) {
   EXPECT_EQ(r.derived.meshes.size(), 9u);  // link0..7 and the hand; the fingers are boxes
   double worst = 0.0;
   EXPECT_EQ(verticesOutside(r, &worst), 0) << "worst " << worst;
+  // The capsule file capstack-fit writes (rounded to 1 nm, radius rounded up) still covers.
+  RobotFit reread = r;
+  reread.derived.capsules = capstack::collision::parseCapsules(capstack::collision::capsuleFileJson(r.derived.capsules, r.model), r.model);
+  ASSERT_EQ(reread.derived.capsules.size(), r.derived.capsules.size());
+  EXPECT_EQ(verticesOutside(reread, &worst), 0) << "worst " << worst;
 
   // Franka's hand-made capsule model of the same arm, per link and in total.
   const auto fm = capstack::model::loadUrdfFile(franka);

@@ -1,11 +1,19 @@
 // Robot model loading: the demo robot, the Panda, joint kinds and every broken-input error.
+#include "capstack/kinematics/kinematics.hpp"
+#include "capstack/model/joint_locking.hpp"
 #include "capstack/model/robot_model.hpp"
+#include "capstack/scenario/scenario.hpp"
 #include "test_paths.hpp"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+namespace fs = std::filesystem;
 
 using capstack::model::CollisionGeometry;
 using capstack::model::JointType;
@@ -154,4 +162,94 @@ TEST(Model, PandaFromSharedLoads) {
   for (const auto& l : m.links)
     for (const auto& c : l.collisions) meshes_unresolved += c.kind == CollisionGeometry::Kind::Mesh && c.mesh_path.empty();
   EXPECT_EQ(meshes_unresolved, 0) << "the collision model has no meshes, only cylinders and spheres";
+}
+
+// ----- Locked joints ---------------------------------------------------------------------------
+
+namespace {
+
+// An arm (2 revolute joints) and a hand with `fingers` revolute finger joints, each finger's second
+// phalanx a mimic of the first.
+std::string handRobot(int fingers) {
+  std::string s =
+      "<link name=\"base\"/><link name=\"l1\"/><link name=\"hand\"/>"
+      "<joint name=\"j1\" type=\"revolute\"><parent link=\"base\"/><child link=\"l1\"/><axis xyz=\"0 0 1\"/><limit lower=\"-2\" upper=\"2\" velocity=\"1\" effort=\"1\"/></joint>"
+      "<joint name=\"j2\" type=\"revolute\"><parent link=\"l1\"/><child link=\"hand\"/><origin xyz=\"0 0 0.5\"/><axis xyz=\"0 1 0\"/><limit lower=\"-2\" upper=\"2\" velocity=\"1\" effort=\"1\"/></joint>";
+  for (int f = 0; f < fingers; ++f) {
+    const std::string n = std::to_string(f);
+    s += "<link name=\"f" + n + "a\"/><link name=\"f" + n + "b\"/>"
+         "<joint name=\"f" + n + "\" type=\"revolute\"><parent link=\"hand\"/><child link=\"f" + n + "a\"/><origin xyz=\"0.01 " + n +
+         "e-3 0.1\" rpy=\"0.1 0 0\"/><axis xyz=\"1 0 0\"/><limit lower=\"0\" upper=\"1.5\" velocity=\"1\" effort=\"1\"/></joint>"
+         "<joint name=\"f" + n + "m\" type=\"prismatic\"><parent link=\"f" + n + "a\"/><child link=\"f" + n + "b\"/><origin xyz=\"0 0 0.03\"/>"
+         "<axis xyz=\"0 0 1\"/><limit lower=\"0\" upper=\"0.1\" velocity=\"1\" effort=\"1\"/><mimic joint=\"f" + n + "\" multiplier=\"0.05\" offset=\"0.001\"/></joint>";
+  }
+  return robot(s);
+}
+
+}  // namespace
+
+TEST(Model, LockedJointsLeaveQAndKeepTheKinematics) {
+  const auto full = loadUrdfString(handRobot(40));
+  auto locked = full;
+  std::map<std::string, double> values;
+  for (int f = 0; f < 40; ++f) values["f" + std::to_string(f)] = 0.02 * f;
+  capstack::model::lockJoints(locked, values);
+  const auto bare = loadUrdfString(handRobot(0));
+  EXPECT_EQ(full.nq, 42);
+  EXPECT_EQ(locked.nq, bare.nq);  // the tick sees the robot without fingers
+  EXPECT_EQ(locked.q_names, bare.q_names);
+  for (std::size_t li = 0; li < locked.links.size(); ++li) EXPECT_LE(locked.support[li].size(), 2u) << locked.links[li].name;
+  // FK of every link equals the full model's with the fingers at their lock values.
+  capstack::kinematics::KinematicsData kf(full), kl(locked);
+  Eigen::VectorXd qf = Eigen::VectorXd::Zero(full.nq), ql(2);
+  ql << 0.3, -0.7;
+  qf[full.qIndex("j1")] = 0.3;
+  qf[full.qIndex("j2")] = -0.7;
+  for (const auto& [j, v] : values) qf[full.qIndex(j)] = v;
+  capstack::kinematics::forwardKinematics(full, kf, qf);
+  capstack::kinematics::forwardKinematics(locked, kl, ql);
+  for (std::size_t li = 0; li < full.links.size(); ++li)
+    EXPECT_TRUE(kf.X_WL[li].isApprox(kl.X_WL[li], 1e-12)) << full.links[li].name;
+}
+
+TEST(Model, LockedJointErrorsNameTheJoint) {
+  auto m = loadUrdfString(handRobot(1), {}, "hand.urdf");
+  auto err = [&](const std::map<std::string, double>& v) {
+    try {
+      auto copy = m;
+      capstack::model::lockJoints(copy, v);
+    } catch (const ModelError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(err({{"nope", 0.0}}), "hand.urdf: locked joint 'nope' is not in the model");
+  EXPECT_THAT(err({{"f0m", 0.0}}), HasSubstr("'f0m' is a mimic joint"));
+  EXPECT_THAT(err({{"f0", 2.0}}), HasSubstr("'f0': value 2.000000 outside its limits"));
+}
+
+TEST(Model, ScenarioLocksJointsByNameOrActiveSubset) {
+  const fs::path dir = fs::temp_directory_path() / "capstack_model_test_locked";
+  fs::create_directories(dir);
+  const std::string urdf = capstack::test::demoUrdf(), caps = capstack::test::sourcePath("models/reemh/capsules.json");
+  auto load = [&](const std::string& robot_extra, const std::string& rest = "") {
+    std::ofstream(dir / "s.json") << "{\"robot\": {\"urdf\": \"" << urdf << "\", \"capsules\": \"" << caps << "\"" << robot_extra << "}" << rest << "}";
+    return capstack::scenario::loadScenario((dir / "s.json").string());
+  };
+  EXPECT_EQ(load(", \"locked_joints\": {\"head_1_joint\": 0.1, \"head_2_joint\": 0}").model.nq, 16);
+  const auto s = load(", \"active_joints\": [\"arm_left_1_joint\", \"arm_left_2_joint\"]", ", \"home\": {\"arm_left_4_joint\": 1.2}");
+  EXPECT_EQ(s.model.nq, 2);
+  EXPECT_EQ(s.home.size(), 2);
+  auto error = [&](const std::string& extra) {
+    try {
+      load(extra);
+    } catch (const ModelError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_THAT(error(", \"locked_joints\": {\"nope\": 0}"), HasSubstr("s.json: robot.locked_joints: "));
+  EXPECT_THAT(error(", \"locked_joints\": {\"nope\": 0}"), HasSubstr("locked joint 'nope' is not in the model"));
+  EXPECT_THAT(error(", \"active_joints\": [\"nope\"]"), HasSubstr("robot.active_joints: '\"nope\"' is not a joint of the model"));
+  fs::remove_all(dir);
 }

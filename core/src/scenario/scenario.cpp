@@ -1,12 +1,17 @@
 #include "capstack/scenario/scenario.hpp"
 
 #include "capstack/collision/link_capsules.hpp"
+#include "capstack/collision/pair_generation.hpp"
 #include "capstack/collision/srdf.hpp"
+#include "capstack/model/joint_locking.hpp"
 #include "capstack/scenario/json_values.hpp"
 #include "capstack/scenario/task_factory.hpp"
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -108,6 +113,34 @@ Scenario parseScenario(const json& doc, const std::string& path) {
     s.model = model::loadUrdfFile(resolve(base, string(robot, "urdf", "robot")), packages);
     if (robot.contains("acceleration_limits"))
       applyAccelerationLimits(robot["acceleration_limits"], s.model, "robot.acceleration_limits");
+    // robot.locked_joints {joint: value} / robot.active_joints [joint, ...] (the others locked at home).
+    std::map<std::string, double> locked;
+    if (robot.contains("locked_joints")) {
+      if (!robot["locked_joints"].is_object()) throw fail("robot.locked_joints: expected {joint: value}");
+      for (const auto& [joint, value] : robot["locked_joints"].items()) locked[joint] = number(value, "robot.locked_joints." + joint);
+    }
+    if (robot.contains("active_joints")) {
+      if (!robot["active_joints"].is_array()) throw fail("robot.active_joints: expected [joint, ...]");
+      if (robot.contains("locked_joints")) throw fail("robot: give locked_joints or active_joints, not both");
+      std::set<std::string> active;
+      for (const json& j : robot["active_joints"]) {
+        if (!j.is_string() || s.model.qIndex(j.get<std::string>()) < 0)
+          throw fail("robot.active_joints: '" + j.dump() + "' is not a joint of the model");
+        active.insert(j.get<std::string>());
+      }
+      const json& home = doc.value("home", json::object());
+      const Eigen::VectorXd neutral = s.model.neutralConfiguration();
+      for (int i = 0; i < s.model.nq; ++i) {
+        const std::string& name = s.model.q_names[static_cast<std::size_t>(i)];
+        if (active.count(name) != 0) continue;
+        locked[name] = home.is_object() && home.contains(name) ? number(home[name], "home." + name) : neutral[i];
+      }
+    }
+    try {
+      model::lockJoints(s.model, locked);
+    } catch (const model::ModelError& e) {
+      throw fail(std::string("robot.") + (robot.contains("active_joints") ? "active_joints" : "locked_joints") + ": " + e.what());
+    }
     if (robot.contains("capsules")) {
       s.collision.capsules = collision::loadCapsuleFile(resolve(base, string(robot, "capsules", "robot")), s.model);
     } else {
@@ -133,9 +166,21 @@ Scenario parseScenario(const json& doc, const std::string& path) {
       if (!home.is_object()) throw fail("home: expected {joint: position}");
       for (const auto& [joint, value] : home.items()) {
         const int i = s.model.qIndex(joint);
+        if (i < 0 && locked.count(joint) != 0) {
+          if (robot.contains("active_joints")) continue;  // its lock value
+          throw fail("home: joint '" + joint + "' is locked (robot.locked_joints)");
+        }
         if (i < 0) throw fail("home: unknown joint '" + joint + "'");
         s.home[i] = number(value, "home." + joint);
       }
+    }
+    // Pairs the collision constraint violates from the first tick: named, as a warning (docs/robots.md).
+    for (const collision::PairAtHome& p :
+         collision::pairsInsideAtHome(s.model, s.collision.capsules, s.collision.disabled, s.home, s.collision.self_defaults.d_s)) {
+      char text[64];
+      std::snprintf(text, sizeof text, "%.4f m apart at home, inside d_s %.3f m", p.distance, s.collision.self_defaults.d_s);
+      s.notes.push_back("warning: self-collision pair '" + p.name + "' is " + text +
+                        " (disable it in the SRDF, e.g. from capstack-fit --write-srdf, or change home)");
     }
     if (doc.contains("stack")) {
       if (!doc["stack"].is_array()) throw fail("stack: expected an array of levels");
