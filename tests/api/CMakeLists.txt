@@ -27,12 +27,14 @@ capstack_api_tests(SCRIPT test_server.py
 # State-frame fields for visualisers (link poses, object slots).
 capstack_api_tests(SCRIPT test_state_frames.py GROUPS Links ObjectSlot)
 # Marker perception end to end: frames rendered by capstack-tag-sequence.
-capstack_api_tests(SCRIPT test_markers.py TIMEOUT 300 GROUPS Markers MarkersToken MarkersRoles MarkersLinkCamera MarkersCapture MarkersRecord)
+capstack_api_tests(SCRIPT test_markers.py TIMEOUT 300 GROUPS Markers MarkersToken MarkersRoles MarkersLinkCamera MarkersCapture MarkersRecord MarkersImages)
 # Skeleton teleoperation end to end; the demo replay takes ~25 s.
-capstack_api_tests(SCRIPT test_skeleton.py PREFIX Skeleton TIMEOUT 240 GROUPS Formats BadInput Drop Demo Record)
+capstack_api_tests(SCRIPT test_skeleton.py PREFIX Skeleton TIMEOUT 240 GROUPS Formats BadInput Drop Demo Record Gate Acks Lag)
 # Motion quality at the full stream rate (500 Hz): our own distances, FK and accelerations from
 # the streamed frames; Geometry is the no-server self-check of that code.
 capstack_api_tests(SCRIPT test_motion_quality.py PREFIX Motion TIMEOUT 240
   GROUPS Geometry TorsoHold BoxDrive BoxNormalDrive SphereDrive CapsuleDrive)
 # HTTPS/WSS with a self-signed and with given certificates (docs/server.md, "HTTPS").
 capstack_api_tests(SCRIPT test_tls.py PREFIX Tls TIMEOUT 120 GROUPS SelfSigned Files)
+# Robot backends: the MuJoCo physics behind the server, closed-loop state and robot faults.
+capstack_api_tests(SCRIPT test_robot_backend.py PREFIX Robot GROUPS Mujoco MujocoFault)

@@ -108,6 +108,13 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
     else if (value == "false" || value == "0") o.tls_self_signed = false;
     else throw std::invalid_argument(what + ": true or false (or the flag alone)");
   }
+  else if (key == "backend") {
+    if (value != "kinematic" && value != "mujoco") throw std::invalid_argument(what + ": must be kinematic or mujoco, got '" + value + "'");
+    o.backend = value;
+  } else if (key == "write-mjcf") {
+    if (value.empty()) throw std::invalid_argument(what + ": expected a file name");
+    o.write_mjcf = value;
+  }
   else throw std::invalid_argument("unknown option --" + key + " (see --help)");
 }
 
@@ -157,6 +164,7 @@ std::string usage(const char* argv0) {
          "       [--publisher-cpu control|others] [--record FILE]\n"
          "       [--max-image-bytes N] [--camera DEVICE|FILE] [--camera-name NAME]\n"
          "       [--tls-cert FILE --tls-key FILE | --tls-self-signed [--state-dir DIR]]\n"
+         "       [--backend kinematic|mujoco] [--write-mjcf FILE]\n"
          "Flags also accept --flag=value. See docs/server.md.\n";
 }
 

@@ -41,6 +41,9 @@ struct ServerOptions {
   bool tls_self_signed = false;
   std::string state_dir;  // default: $XDG_STATE_HOME/capstack, else ~/.local/state/capstack
   bool tls() const { return tls_self_signed || !tls_cert.empty(); }
+  // Robot backend (docs/configuration.md, "Robot backends"): empty = the scenario's robot.backend.
+  std::string backend;     // --backend kinematic|mujoco
+  std::string write_mjcf;  // --write-mjcf FILE: the mujoco backend's generated MJCF
 };
 
 // Throws std::invalid_argument with a message naming the flag or config key. Sets `help` for
