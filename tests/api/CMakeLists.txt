@@ -23,7 +23,7 @@ function(capstack_api_tests)
 endfunction()
 
 capstack_api_tests(SCRIPT test_server.py
-  GROUPS Http Static Origin Hello Commands Stack Pairs Objects Roles Safety Backpressure BadInput Shutdown)
+  GROUPS Http Static Origin Hello Commands Stack StrictFields Pairs Objects Roles Safety Backpressure BadInput Shutdown)
 # State-frame fields for visualisers (link poses, object slots).
 capstack_api_tests(SCRIPT test_state_frames.py GROUPS Links ObjectSlot)
 # Marker perception end to end: frames rendered by capstack-tag-sequence.

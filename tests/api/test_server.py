@@ -427,6 +427,99 @@ class StackTest(ServerTest):
         self.run_async(body())
 
 
+class StrictFieldsTest(ServerTest):
+    """Every command refuses fields it does not take, naming them; a no-op update changes nothing."""
+
+    def model(self):
+        return json.loads(self.server.get("/api/model")[2])
+
+    async def command_types(self, c):
+        """The command types the parser knows, from its own unknown_type message."""
+        a = await c.call({"type": "no_such_command", "id": "types"})
+        self.assertEqual(a["code"], "unknown_type", a)
+        m = re.search(r"\(known: ([a-z_, ]+)\)", a["message"])
+        self.assertIsNotNone(m, a)
+        return m.group(1).split(", ")
+
+    def test_every_command_refuses_an_unknown_top_level_field(self):
+        async def body():
+            c = await self.operator()
+            types = await self.command_types(c)
+            self.assertGreaterEqual(len(types), 24, types)
+            for t in ("subscribe", "heartbeat", "push_task", "pop_task", "update_task", "set_targets", "skeleton_frame"):
+                self.assertIn(t, types)
+            before = self.model()
+            for t in types:
+                a = await c.call({"type": t, "id": "u-" + t, "bogus_field": 1})
+                self.assertEqual(a["type"], "error", (t, a))
+                self.assertEqual(a["code"], "invalid_field", (t, a))
+                self.assertIn("bogus_field: unknown field", a["message"], (t, a))
+            # Nothing happened: the operator still holds the role, the stack and the version are as before.
+            self.assertEqual((await c.call({"type": "heartbeat", "id": "still-op"}))["type"], "ack")
+            after = self.model()
+            self.assertEqual(before["version"], after["version"])
+            self.assertEqual(before["stack"], after["stack"])
+            await c.close()
+        self.run_async(body())
+
+    def test_nested_unknown_fields_and_pop_with_a_name(self):
+        async def body():
+            c = await self.operator()
+            before = self.model()
+            cases = [
+                ({"type": "update_task", "name": "left_wrist", "params": {"gian": 50}}, "params.gian: unknown field"),
+                ({"type": "update_task", "name": "left_wrist", "params": {"gain": 3, "target": {"positon": [0.3, 0.2, 1.0]}}},
+                 "params.target.positon: unknown field"),
+                ({"type": "update_task", "name": "left_wrist", "params": {"link": "arm_right_tool_link"}}, "params.link: unknown field"),
+                ({"type": "push_task", "task": {"name": "grab", "type": "position", "link": "arm_right_tool_link", "gian": 5}},
+                 "task 'grab'.gian: unknown field"),
+                ({"type": "push_task", "task": {"name": "grab", "type": "position", "link": "arm_right_tool_link",
+                                                "target": {"positon": [0.3, -0.2, 1.0]}}},
+                 "task 'grab'.target.positon: unknown field"),
+                ({"type": "insert_task", "level": 2, "task": {"name": "look", "type": "gaze", "link": "head_2_link", "axes": [1, 0, 0]}},
+                 "task 'look'.axes: unknown field"),
+                ({"type": "update_pair", "a": "torso", "b": "arm_left_4", "params": {"d_z": 0.1}}, "params.d_z: unknown field"),
+                ({"type": "set_object", "name": "o", "position": [1, 0, 1], "shape": {"type": "sphere", "radius": 0.1, "radios": 1}},
+                 "shape.radios: unknown field"),
+            ]
+            for i, (msg, text) in enumerate(cases):
+                a = await c.call({**msg, "id": i})
+                self.assertEqual(a["type"], "error", (msg, a))
+                self.assertIn(text, a["message"], (msg, a))
+            a = await c.call({"type": "pop_task", "id": "pop", "name": "left_wrist"})
+            self.assertEqual((a["code"], a["message"].split(" (")[0]), ("invalid_field", "name: unknown field"), a)
+            await asyncio.sleep(0.2)
+            after = self.model()
+            self.assertEqual(before["version"], after["version"])
+            self.assertEqual(before["stack"], after["stack"])
+            self.assertEqual(before["pairs"], after["pairs"])
+            self.assertEqual((await c.call({"type": "pop_task", "id": "pop2"}))["task"], "posture")
+            await c.close()
+        self.run_async(body())
+
+    def test_a_no_op_update_keeps_the_model_version(self):
+        async def body():
+            c = await self.operator()
+            m0 = self.model()
+            left = [t for level in m0["stack"] for t in level if t["name"] == "left_wrist"][0]
+            params = {"gain": left["gain"], "damping": left["damping"], "target": left["target"]}
+            a = await c.call({"type": "update_task", "id": "same", "name": "left_wrist", "params": params})
+            self.assertEqual(a["type"], "ack", a)
+            self.assertEqual(a["task"]["gain"], left["gain"])
+            await asyncio.sleep(0.3)
+            self.assertEqual(self.model()["version"], m0["version"], "a no-op update bumped the version")
+            self.assertFalse([m for m in c.backlog + list(c.messages._queue) if m.get("event") == "task_updated"])
+            a = await c.call({"type": "update_task", "id": "real", "name": "left_wrist", "params": {"gain": left["gain"] + 1}})
+            self.assertEqual(a["type"], "ack", a)
+            self.assertEqual((await c.event("task_updated"))["task"], "left_wrist")
+            end = time.time() + 5
+            while self.model()["version"] == m0["version"] and time.time() < end:
+                await asyncio.sleep(0.05)
+            self.assertGreater(self.model()["version"], m0["version"])
+            await c.close()
+        self.run_async(body())
+
+
 class PairsTest(ServerTest):
     def test_pairs(self):
         async def body():
@@ -623,9 +716,10 @@ class BackpressureTest(ServerTest):
             self.assertEqual(a["type"], "ack", a)
             sock = stalled_client(self.server.port)
             await asyncio.sleep(1.0)
-            # Lots of events: the stalled client's never-dropped queue overflows and it is closed.
+            # Lots of events: the stalled client's never-dropped queue overflows and it is closed. The gain
+            # alternates: an update to the current value is a no-op without an event.
             for i in range(400):
-                await op.send({"type": "update_task", "id": i, "name": "left_wrist", "params": {"gain": 10}})
+                await op.send({"type": "update_task", "id": i, "name": "left_wrist", "params": {"gain": 10 + i % 2}})
                 if i % 50 == 49:
                     await op.reply(i, timeout=30)
             closed = 0

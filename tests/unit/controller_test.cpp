@@ -1,6 +1,7 @@
 // The stack's run-time edits and the controller tick on the demo robot.
 #include "capstack/controller/controller.hpp"
 #include "capstack/controller/motion_stats.hpp"
+#include "capstack/scenario/json_values.hpp"
 #include "capstack/scenario/task_factory.hpp"
 #include "capstack/tasks/joint_tasks.hpp"
 #include "demo_controller.hpp"
@@ -98,6 +99,55 @@ TEST(TaskFactory, SpecsAreValidatedWithClearErrors) {
   const json d = scenario::describeTask(left, c->model());
   EXPECT_EQ(d["type"], "position");
   EXPECT_EQ(d["link"], "arm_left_tool_link");
+}
+
+TEST(TaskFactory, UnknownFieldsAreErrorsNamingThePath) {
+  auto c = scenario::buildController(test::demoScenario());
+  auto make = [&](const json& spec) { return errorOf([&] { scenario::makeTask(spec, *c); }); };
+  const json pos{{"name", "x"}, {"type", "position"}, {"link", "arm_left_tool_link"}};
+  auto with = [](json j, const char* key, json v) { j[key] = std::move(v); return j; };
+  EXPECT_THAT(make(with(pos, "gian", 5)), HasSubstr("task 'x'.gian: unknown field"));
+  EXPECT_THAT(make(with(pos, "target", {{"positon", {0.3, 0.2, 1.0}}})), HasSubstr("task 'x'.target.positon: unknown field"));
+  EXPECT_THAT(make(with(pos, "offset", {{"rotation", {0, 0, 0, 1}}})), HasSubstr("task 'x'.offset.rotation: unknown field"));
+  EXPECT_THAT(make(with(pos, "axis", {1, 0, 0})), HasSubstr("task 'x'.axis: unknown field")) << "axis is a gaze field";
+  EXPECT_THAT(make({{"name", "m"}, {"type", "multi_point"}, {"points", {{{"name", "p"}, {"link", "arm_left_7_link"}, {"wieght", 1}}}}}),
+              HasSubstr("task 'm'.points.p.wieght: unknown field"));
+  EXPECT_THAT(make({{"name", "x"}, {"type", "warp"}, {"link", "a"}}), HasSubstr("unknown type 'warp'")) << "the type first";
+  EXPECT_EQ(make(with(pos, "max_speed", 0.5)), "") << "every documented field is still accepted";
+
+  // Updates take the fields that can change; an unknown one changes nothing, not even the valid ones.
+  auto& left = test::frameTask(*c, "left_wrist");
+  const Eigen::Vector3d before = left.targetPosition();
+  auto update = [&](const json& params) { return errorOf([&] { scenario::updateTask(left, params, *c, "params"); }); };
+  EXPECT_THAT(update({{"gain", 3}, {"gian", 50}}), HasSubstr("params.gian: unknown field"));
+  EXPECT_THAT(update({{"gain", 3}, {"target", {{"positon", {0.3, 0.2, 1.0}}}}}), HasSubstr("params.target.positon: unknown field"));
+  EXPECT_THAT(update({{"link", "arm_right_tool_link"}}), HasSubstr("params.link: unknown field")) << "fixed at creation";
+  EXPECT_DOUBLE_EQ(left.gain(), 10.0);
+  EXPECT_EQ(left.targetPosition(), before);
+
+  // The return value says whether anything changed.
+  EXPECT_FALSE(scenario::updateTask(left, {{"gain", left.gain()}}, *c));
+  EXPECT_FALSE(scenario::updateTask(left, json::object(), *c));
+  EXPECT_FALSE(scenario::updateTask(left, {{"target", {{"position", scenario::toJson(before)}}}}, *c));
+  EXPECT_TRUE(scenario::updateTask(left, {{"gain", 4}}, *c));
+  EXPECT_TRUE(scenario::updateTask(left, {{"target", {{"position", {0.3, 0.2, 1.0}}}}}, *c));
+  EXPECT_TRUE(scenario::updateTask(left, {{"target", {{"position", {0.3, 0.2, 1.0}}, {"velocity", {0.1, 0, 0}}}}}, *c));
+  auto& posture = *c->stack().find("posture");
+  scenario::updateTask(posture, {{"reference", "home"}, {"weights", {{"torso_1_joint", 2}}}}, *c);
+  EXPECT_FALSE(scenario::updateTask(posture, {{"reference", "home"}, {"weights", {{"torso_1_joint", 2}}}}, *c))
+      << "the second identical update is a no-op";
+  EXPECT_TRUE(scenario::updateTask(posture, {{"weights", {{"torso_1_joint", 3}}}}, *c));
+
+  // A typo in a scenario file names the file, the level and the field.
+  scenario::Scenario s = test::demoScenario();
+  s.stack[0][0]["velocity_scael"] = 1.0;
+  std::string message;
+  try {
+    scenario::buildController(s);
+  } catch (const model::ModelError& e) {
+    message = e.what();
+  }
+  EXPECT_THAT(message, HasSubstr("models/reemh/scenario.json: stack[0]: task 'joint_limits'.velocity_scael: unknown field"));
 }
 
 TEST(Controller, ReachesAReachableTargetAndReportsTiming) {

@@ -193,7 +193,13 @@ std::unique_ptr<controller::Controller> buildController(const Scenario& s, contr
     const json specs = level.is_array() ? level : json::array({level});
     bool first = true;
     for (const json& spec : specs) {
-      auto task = makeTask(spec, *c);
+      std::shared_ptr<tasks::Task> task;
+      try {
+        task = makeTask(spec, *c);
+      } catch (const std::invalid_argument& e) {  // a typo in the file: name the file and the level
+        const std::string file = s.path.empty() ? std::string("scenario") : s.path;
+        throw model::ModelError(file + ": stack[" + std::to_string(li) + "]: " + e.what());
+      }
       if (first) c->stack().push(std::move(task));
       else c->stack().insert(std::move(task), c->stack().levelCount() - 1, true);
       first = false;

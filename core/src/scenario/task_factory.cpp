@@ -7,12 +7,58 @@
 #include "capstack/tasks/joint_tasks.hpp"
 #include "capstack/tasks/multi_point_task.hpp"
 
+#include <algorithm>
 #include <stdexcept>
+#include <string_view>
 
 namespace capstack::scenario {
 namespace {
 
 using nlohmann::json;
+using Keys = std::vector<std::string_view>;
+
+bool has(const Keys& keys, std::string_view key) { return std::find(keys.begin(), keys.end(), key) != keys.end(); }
+
+std::string joined(const Keys& keys) {
+  std::string s;
+  for (const auto k : keys) s += (s.empty() ? "" : ", ") + std::string(k);
+  return s;
+}
+
+// Every key of `obj` must be in `allowed`; the error names the first other one by its path.
+void onlyKeys(const json& obj, const std::string& where, const Keys& allowed) {
+  for (const auto& [key, v] : obj.items())
+    if (!has(allowed, key)) throw std::invalid_argument(where + "." + key + ": unknown field (expected " + joined(allowed) + ")");
+}
+
+// The fields a task of each type takes: `spec` in its spec (scenario files, push_task,
+// insert_task), `update` in a parameter update (update_task); nullptr for an unknown type.
+struct TypeKeys {
+  Keys spec, update;
+};
+const TypeKeys* typeKeys(std::string_view type) {
+  auto keys = [](Keys fixed, Keys live) {
+    Keys update{"gain", "damping", "max_speed", "max_angular_speed"};
+    update.insert(update.end(), live.begin(), live.end());
+    Keys spec{"name", "type"};
+    spec.insert(spec.end(), fixed.begin(), fixed.end());
+    spec.insert(spec.end(), update.begin(), update.end());
+    return TypeKeys{spec, update};
+  };
+  static const std::vector<std::pair<std::string_view, TypeKeys>> table{
+      {"position", keys({"link", "offset"}, {"target"})},
+      {"orientation", keys({"link", "offset"}, {"target"})},
+      {"pose", keys({"link", "offset"}, {"target"})},
+      {"gaze", keys({"link", "axis", "origin"}, {"target"})},
+      {"joint_limits", keys({}, {"velocity_scale"})},
+      {"posture", keys({}, {"weights", "reference"})},
+      {"collision", keys({}, {"self", "objects", "object_velocity", "braking_share"})},
+      {"multi_point", keys({"points"}, {"targets"})},
+  };
+  for (const auto& [name, k] : table)
+    if (name == type) return &k;
+  return nullptr;
+}
 
 Eigen::Isometry3d offsetOf(const json& spec, const std::string& where) {
   Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
@@ -22,6 +68,8 @@ Eigen::Isometry3d offsetOf(const json& spec, const std::string& where) {
     X.translation() = vec3(o, where + ".offset");
     return X;
   }
+  if (!o.is_object()) throw std::invalid_argument(where + ".offset: expected [x, y, z] or {position, orientation}");
+  onlyKeys(o, where + ".offset", {"position", "orientation"});
   if (o.contains("position")) X.translation() = vec3(o["position"], where + ".offset.position");
   if (o.contains("orientation")) X.linear() = quat(o["orientation"], where + ".offset.orientation").toRotationMatrix();
   return X;
@@ -46,11 +94,12 @@ Eigen::VectorXd jointVector(const json& j, const model::RobotModel& model, Eigen
 }
 
 // Checked setters shared by makeTask and updateTask; each validates everything before changing.
-void applyFrame(tasks::FrameTask& t, const json& p, const std::string& where) {
-  if (!p.contains("target")) return;
+bool applyFrame(tasks::FrameTask& t, const json& p, const std::string& where) {
+  if (!p.contains("target")) return false;
   const json& target = p["target"];
   const std::string w = where + ".target";
   if (!target.is_object()) throw std::invalid_argument(w + ": expected {position?, orientation?, velocity?, angular_velocity?}");
+  onlyKeys(target, w, {"position", "orientation", "velocity", "angular_velocity"});
   const bool wants_pos = t.mode() != tasks::FrameTask::Mode::Orientation;
   const bool wants_rot = t.mode() != tasks::FrameTask::Mode::Position;
   Eigen::Vector3d p_W = t.targetPosition(), v_W = Eigen::Vector3d::Zero(), w_W = Eigen::Vector3d::Zero();
@@ -65,23 +114,33 @@ void applyFrame(tasks::FrameTask& t, const json& p, const std::string& where) {
   }
   if (target.contains("velocity")) v_W = vec3(target["velocity"], w + ".velocity");
   if (target.contains("angular_velocity")) w_W = vec3(target["angular_velocity"], w + ".angular_velocity");
+  // Both quaternions normalised the same way: a target sent back as the model reports it is no change.
+  const bool changed = p_W != t.targetPosition() || v_W != t.targetVelocity() || w_W != t.targetAngularVelocity() ||
+                       (target.contains("orientation") &&
+                        q_W.normalized().coeffs() != t.targetOrientation().normalized().coeffs());
   t.setTargetPosition(p_W, v_W);
   t.setTargetOrientation(q_W, w_W);
+  return changed;
 }
 
-void applyGaze(tasks::GazeTask& t, const json& p, const std::string& where) {
-  if (p.contains("target")) t.setTarget(vec3(p["target"], where + ".target"));
+bool applyGaze(tasks::GazeTask& t, const json& p, const std::string& where) {
+  if (!p.contains("target")) return false;
+  const Eigen::Vector3d before = t.target();
+  t.setTarget(vec3(p["target"], where + ".target"));
+  return before != t.target();
 }
 
-void applyJointLimits(tasks::JointLimitTask& t, const json& p, const std::string& where) {
+bool applyJointLimits(tasks::JointLimitTask& t, const json& p, const std::string& where) {
   const double s = numberOr(p, "velocity_scale", t.velocityScale(), where);
   if (!(s > 0.0 && s <= 1.0)) throw std::invalid_argument(where + ".velocity_scale: must be in (0, 1]");
   if (p.contains("gain") && p["gain"].is_number() && p["gain"].get<double>() < 1.0)
     throw std::invalid_argument(where + ".gain: joint limits need k >= 1 (eq. 5.4 divides by k)");
+  const bool changed = s != t.velocityScale();
   t.setVelocityScale(s);
+  return changed;
 }
 
-void applyPosture(tasks::PostureTask& t, const json& p, const model::RobotModel& model, const Eigen::VectorXd& home,
+bool applyPosture(tasks::PostureTask& t, const json& p, const model::RobotModel& model, const Eigen::VectorXd& home,
                   const std::string& where) {
   Eigen::VectorXd w = t.weights(), ref = t.reference();
   if (p.contains("weights")) w = jointVector(p["weights"], model, w, where + ".weights");
@@ -90,21 +149,26 @@ void applyPosture(tasks::PostureTask& t, const json& p, const model::RobotModel&
     if (p["reference"] == "home") ref = home;
     else ref = jointVector(p["reference"], model, ref, where + ".reference");
   }
+  const bool changed = w != t.weights() || ref != t.reference();
   t.setWeights(w);
   t.setReference(ref);
+  return changed;
 }
 
-void applyCollision(tasks::CollisionAvoidanceTask& t, const json& p, const std::string& where) {
-  tasks::CollisionAvoidanceTask::Options o = t.options();
+bool applyCollision(tasks::CollisionAvoidanceTask& t, const json& p, const std::string& where) {
+  const tasks::CollisionAvoidanceTask::Options before = t.options();
+  tasks::CollisionAvoidanceTask::Options o = before;
   o.self_pairs = boolOr(p, "self", o.self_pairs, where);
   o.object_pairs = boolOr(p, "objects", o.object_pairs, where);
   o.use_object_velocity = boolOr(p, "object_velocity", o.use_object_velocity, where);
   o.braking_share = numberOr(p, "braking_share", o.braking_share, where);
   if (!t.setOptions(o)) throw std::invalid_argument(where + ".braking_share: must be in (0, 1]");
+  return o.self_pairs != before.self_pairs || o.object_pairs != before.object_pairs ||
+         o.use_object_velocity != before.use_object_velocity || o.braking_share != before.braking_share;
 }
 
-void applyMultiPoint(tasks::MultiPointTask& t, const json& p, const std::string& where) {
-  if (!p.contains("targets")) return;
+bool applyMultiPoint(tasks::MultiPointTask& t, const json& p, const std::string& where) {
+  if (!p.contains("targets")) return false;
   const json& targets = p["targets"];
   if (!targets.is_object()) throw std::invalid_argument(where + ".targets: expected {point: [x, y, z] | null}");
   struct Change { int point; bool clear; Eigen::Vector3d p; };
@@ -115,14 +179,27 @@ void applyMultiPoint(tasks::MultiPointTask& t, const json& p, const std::string&
     if (value.is_null()) changes.push_back({i, true, Eigen::Vector3d::Zero()});
     else changes.push_back({i, false, vec3(value, where + ".targets." + point)});
   }
+  bool changed = false;
   for (const Change& c : changes) {
-    if (c.clear) t.clearTarget(c.point);
-    else t.setTarget(c.point, c.p);
+    if (c.clear) {
+      changed = changed || t.hasTarget(c.point);
+      t.clearTarget(c.point);
+    } else {
+      changed = changed || !t.hasTarget(c.point) || t.target(c.point) != c.p || !t.targetVelocity(c.point).isZero(0.0);
+      t.setTarget(c.point, c.p);
+    }
   }
+  return changed;
 }
 
-void apply(tasks::Task& task, const json& p, const controller::Controller& c, const std::string& where) {
+// `spec`: p is a whole task spec (name, type and the fixed fields allowed), else a parameter update.
+// Returns whether any parameter changed.
+bool apply(tasks::Task& task, const json& p, const controller::Controller& c, const std::string& where, bool spec) {
   if (!p.is_object()) throw std::invalid_argument(where + ": expected an object");
+  // A spec's keys are checked by makeTask before the task is built.
+  if (!spec) {
+    if (const TypeKeys* keys = typeKeys(task.kind())) onlyKeys(p, where, keys->update);
+  }
   const double gain = numberOr(p, "gain", task.gain(), where);
   const double damping = numberOr(p, "damping", task.damping(), where);
   if (gain < 0.0) throw std::invalid_argument(where + ".gain: must be >= 0");
@@ -132,15 +209,18 @@ void apply(tasks::Task& task, const json& p, const controller::Controller& c, co
   if (!(max_speed > 0.0)) throw std::invalid_argument(where + ".max_speed: must be > 0 [m/s]");
   if (!(max_angular_speed > 0.0)) throw std::invalid_argument(where + ".max_angular_speed: must be > 0 [rad/s]");
   // Each type-specific setter validates all its fields before it changes anything.
-  if (auto* f = dynamic_cast<tasks::FrameTask*>(&task)) applyFrame(*f, p, where);
-  else if (auto* g = dynamic_cast<tasks::GazeTask*>(&task)) applyGaze(*g, p, where);
-  else if (auto* jl = dynamic_cast<tasks::JointLimitTask*>(&task)) applyJointLimits(*jl, p, where);
-  else if (auto* po = dynamic_cast<tasks::PostureTask*>(&task)) applyPosture(*po, p, c.model(), c.home(), where);
-  else if (auto* co = dynamic_cast<tasks::CollisionAvoidanceTask*>(&task)) applyCollision(*co, p, where);
-  else if (auto* mp = dynamic_cast<tasks::MultiPointTask*>(&task)) applyMultiPoint(*mp, p, where);
+  bool changed = gain != task.gain() || damping != task.damping() || max_speed != task.maxSpeed() ||
+                 max_angular_speed != task.maxAngularSpeed();
+  if (auto* f = dynamic_cast<tasks::FrameTask*>(&task)) changed |= applyFrame(*f, p, where);
+  else if (auto* g = dynamic_cast<tasks::GazeTask*>(&task)) changed |= applyGaze(*g, p, where);
+  else if (auto* jl = dynamic_cast<tasks::JointLimitTask*>(&task)) changed |= applyJointLimits(*jl, p, where);
+  else if (auto* po = dynamic_cast<tasks::PostureTask*>(&task)) changed |= applyPosture(*po, p, c.model(), c.home(), where);
+  else if (auto* co = dynamic_cast<tasks::CollisionAvoidanceTask*>(&task)) changed |= applyCollision(*co, p, where);
+  else if (auto* mp = dynamic_cast<tasks::MultiPointTask*>(&task)) changed |= applyMultiPoint(*mp, p, where);
   task.setGain(gain);
   task.setDamping(damping);
   task.setSpeedLimits(max_speed, max_angular_speed);
+  return changed;
 }
 
 }  // namespace
@@ -150,6 +230,7 @@ std::shared_ptr<tasks::Task> makeTask(const json& spec, const controller::Contro
   const std::string name = string(spec, "name", "task spec");
   const std::string where = "task '" + name + "'";
   const std::string type = string(spec, "type", where);
+  if (const TypeKeys* keys = typeKeys(type)) onlyKeys(spec, where, keys->spec);
   const model::RobotModel& m = c.model();
   std::shared_ptr<tasks::Task> task;
   if (type == "position" || type == "orientation" || type == "pose") {
@@ -183,6 +264,7 @@ std::shared_ptr<tasks::Task> makeTask(const json& spec, const controller::Contro
       const std::string pw = where + ".points";
       tasks::MultiPointTask::Point pt;
       pt.name = string(p, "name", pw);
+      onlyKeys(p, pw + "." + pt.name, {"name", "link", "offset", "weight"});
       const std::string link = string(p, "link", pw + "." + pt.name);
       pt.link = m.linkIndex(link);
       if (pt.link < 0) throw std::invalid_argument(pw + "." + pt.name + ": unknown link '" + link + "'");
@@ -195,12 +277,12 @@ std::shared_ptr<tasks::Task> makeTask(const json& spec, const controller::Contro
     throw std::invalid_argument(where + ": unknown type '" + type +
                                 "' (position, orientation, pose, gaze, joint_limits, posture, collision, multi_point)");
   }
-  apply(*task, spec, c, where);
+  apply(*task, spec, c, where, true);
   return task;
 }
 
-void updateTask(tasks::Task& task, const json& params, const controller::Controller& c) {
-  apply(task, params, c, "task '" + task.name() + "'");
+bool updateTask(tasks::Task& task, const json& params, const controller::Controller& c, const std::string& where) {
+  return apply(task, params, c, where.empty() ? "task '" + task.name() + "'" : where, false);
 }
 
 json describeTask(const tasks::Task& task, const model::RobotModel& model) {

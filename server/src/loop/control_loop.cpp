@@ -551,9 +551,11 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
         } else if constexpr (std::is_same_v<T, pr::UpdateTask>) {
           tasks::Task* task = stack.find(cmd.name);
           if (!task) fail("unknown_task", "no task '" + cmd.name + "'");
-          scenario::updateTask(*task, cmd.params, c);
-          model_dirty_ = true;
-          event({{"event", "task_updated"}, {"task", cmd.name}, {"session", session}});
+          // Values equal to the current ones change nothing: no event, no new model version.
+          if (scenario::updateTask(*task, cmd.params, c, "params")) {
+            model_dirty_ = true;
+            event({{"event", "task_updated"}, {"task", cmd.name}, {"session", session}});
+          }
           return {{"task", scenario::describeTask(*task, c.model())}};
         } else if constexpr (std::is_same_v<T, pr::UpdatePair>) {
           auto& cm = c.collisions();

@@ -1,5 +1,6 @@
 #include "protocol/command.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -55,6 +56,56 @@ void checkNumbers(const Json& j, const std::string& where) {
     for (const auto& [k, v] : j.items())
       if (!(k == "stamp" && where == "message")) checkNumbers(v, where + "." + k);  // Unix times exceed 1e9
   }
+}
+
+// The fields each command takes besides "id" and "type"; any other field is an error. One row per
+// command type: parseCommand looks the type up here before parsing its body.
+struct CommandFields {
+  std::string_view type;
+  std::vector<std::string_view> fields;
+};
+
+const std::vector<CommandFields>& commandTable() {
+  static const std::vector<CommandFields> table{
+      {"subscribe", {"state", "events", "rate"}},
+      {"heartbeat", {}},
+      {"take_operator", {"token"}},
+      {"release_operator", {}},
+      {"set_targets", {"targets"}},
+      {"push_task", {"task"}},
+      {"pop_task", {}},
+      {"insert_task", {"task", "level", "share"}},
+      {"remove_task", {"name"}},
+      {"move_task", {"name", "level", "share"}},
+      {"update_task", {"name", "params"}},
+      {"update_pair", {"a", "b", "params"}},
+      {"enable_pair", {"a", "b"}},
+      {"disable_pair", {"a", "b"}},
+      {"set_object", {"name", "shape", "position", "orientation", "velocity", "ttl"}},
+      {"remove_object", {"name"}},
+      {"skeleton_frame", {"format", "source", "stamp", "points", "joints", "confidence"}},
+      {"skeleton_calibrate", {"mode"}},
+      {"skeleton_config", {"params"}},
+      {"skeleton_clear", {}},
+      {"estop", {}},
+      {"release_estop", {}},
+      {"reset", {}},
+      {"set_joint_positions", {"positions"}},
+  };
+  return table;
+}
+
+std::string joined(const std::vector<std::string_view>& names) {
+  std::string s;
+  for (const auto n : names) s += (s.empty() ? "" : ", ") + std::string(n);
+  return s.empty() ? "none" : s;
+}
+
+// Rejects any key of `obj` not in `allowed`, naming it by its path (`where` + key).
+void onlyFields(const Json& obj, const std::vector<std::string_view>& allowed, const std::string& where) {
+  for (const auto& [key, v] : obj.items())
+    if (std::find(allowed.begin(), allowed.end(), key) == allowed.end())
+      reject("invalid_field", where + key + ": unknown field (expected " + joined(allowed) + ")");
 }
 
 const Json* field(const Json& obj, const char* key) {
@@ -245,7 +296,11 @@ Command parseBody(const std::string& type, const Json& m) {
   if (type == "remove_task") return RemoveTask{str(m, "name", true)};
   if (type == "move_task") return MoveTask{str(m, "name", true), level(m, "level"), optBool(m, "share", false)};
   if (type == "update_task") return UpdateTask{str(m, "name", true), object(m, "params")};
-  if (type == "update_pair") return UpdatePair{str(m, "a", true), str(m, "b", true), object(m, "params")};
+  if (type == "update_pair") {
+    UpdatePair u{str(m, "a", true), str(m, "b", true), object(m, "params")};
+    onlyFields(u.params, {"d_s", "d_i", "epsilon", "enabled"}, "params.");
+    return u;
+  }
   if (type == "enable_pair" || type == "disable_pair")
     return UpdatePair{str(m, "a", true), str(m, "b", true), Json{{"enabled", type == "enable_pair"}}};
   if (type == "set_object") {
@@ -259,6 +314,7 @@ Command parseBody(const std::string& type, const Json& m) {
     if (const Json* s = field(m, "shape")) {
       if (!s->is_object()) reject("invalid_field", "shape: expected an object");
       str(*s, "type", true);
+      onlyFields(*s, {"type", "radius", "length", "size"}, "shape.");
       o.shape = *s;
     }
     if (auto ttl = optNum(m, "ttl")) {
@@ -330,6 +386,16 @@ ParseResult parseCommand(std::string_view text) {
   }
   err.type = type->get<std::string>();
   try {
+    const auto& table = commandTable();
+    const auto row = std::find_if(table.begin(), table.end(), [&](const CommandFields& c) { return c.type == err.type; });
+    if (row == table.end()) {
+      std::vector<std::string_view> known;
+      for (const auto& c : table) known.push_back(c.type);
+      reject("unknown_type", "unknown command type '" + err.type + "' (known: " + joined(known) + ")");
+    }
+    for (const auto& [key, v] : m.items())
+      if (key != "id" && key != "type" && std::find(row->fields.begin(), row->fields.end(), key) == row->fields.end())
+        reject("invalid_field", key + ": unknown field (" + err.type + " takes " + joined(row->fields) + ")");
     checkNumbers(m, "message");
     Message msg{err.id, err.type, parseBody(err.type, m), 0.0, nullptr};
     return msg;

@@ -1,8 +1,10 @@
 #pragma once
 // The client → server command parser (docs/protocol.md): a pure function from one WebSocket text
 // frame to a typed command or an error with a reason. It checks the structure (types, finite
-// numbers within range, string lengths, nesting depth) but knows nothing about the robot: task,
-// pair and object names are resolved by the control loop. Fuzzed by tests/fuzz/.
+// numbers within range, string lengths, nesting depth, no field a command does not take) but
+// knows nothing about the robot: task, pair and object names, task specs and task parameters are
+// resolved by the control loop (task specs and parameters by core's task factory, which rejects
+// unknown fields too). Fuzzed by tests/fuzz/.
 
 #include <nlohmann/json.hpp>
 
@@ -130,7 +132,8 @@ using ParseResult = std::variant<Message, ParseError>;
 
 ParseResult parseCommand(std::string_view text);
 
-// Commands that need the operator role (all but subscribe, heartbeat, take/release operator, estop).
+// Commands that need the operator role: all but subscribe, take/release operator and estop.
+// heartbeat needs it too: it renews the operator's lease.
 bool needsOperator(const Command& c);
 
 // Input-stream commands a recording keeps (skeleton frames and calibration, targets, objects).

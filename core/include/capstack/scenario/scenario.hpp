@@ -33,7 +33,8 @@ Scenario loadScenario(const std::string& path);
 Scenario parseScenario(const nlohmann::json& doc, const std::string& path);
 
 // Build the controller: collision matrix with overrides, home configuration, stack, objects.
-// Throws model::ModelError / std::invalid_argument on invalid content.
+// Throws model::ModelError / std::invalid_argument on invalid content (ModelError naming the file
+// and stack level for a bad task spec).
 std::unique_ptr<controller::Controller> buildController(const Scenario& scenario,
                                                         controller::ControllerOptions options = {});
 

@@ -33,6 +33,8 @@ class FrameTask final : public Task {
   bool setTargetOrientation(const Eigen::Quaterniond& q_W, const Eigen::Vector3d& w_W = Eigen::Vector3d::Zero());
   const Eigen::Vector3d& targetPosition() const { return p_target_; }
   const Eigen::Quaterniond& targetOrientation() const { return R_target_; }
+  const Eigen::Vector3d& targetVelocity() const { return v_target_; }
+  const Eigen::Vector3d& targetAngularVelocity() const { return w_target_; }
   // The frame's current pose (after prepare()).
   const Eigen::Isometry3d& current() const { return X_WF_; }
   // Set the target to the current pose (after forwardKinematics on kin).

@@ -32,6 +32,7 @@ class MultiPointTask final : public Task {
   bool setWeight(int point, double w);
   bool hasTarget(int point) const { return has_target_[static_cast<std::size_t>(point)] != 0; }
   const Eigen::Vector3d& target(int point) const { return targets_[static_cast<std::size_t>(point)]; }
+  const Eigen::Vector3d& targetVelocity(int point) const { return velocities_[static_cast<std::size_t>(point)]; }
   // Current world position of a point (after prepare()).
   const Eigen::Vector3d& position(int point) const { return current_[static_cast<std::size_t>(point)]; }
 
