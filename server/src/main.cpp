@@ -108,7 +108,8 @@ int main(int argc, char** argv) {
                 cm.pairCount() - cm.selfPairCount(), cm.objects().size());
     for (int l = 0; l < controller->stack().levelCount(); ++l)
       for (const auto& t : controller->stack().level(l)) std::printf("  stack level %d: %s (%s)\n", l, t->name().c_str(), t->kind());
-    for (const auto& n : scenario.notes) std::printf("  note: %s\n", n.c_str());
+    for (const auto& n : scenario.notes)  // a note that is a warning says so itself
+      std::printf("  %s%s\n", n.starts_with("warning: ") ? "" : "note: ", n.c_str());
 
     Metrics metrics;
     metrics.configured_rate = options.rate;
