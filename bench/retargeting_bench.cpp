@@ -38,20 +38,26 @@ std::vector<BodyPose> recording(int n) {
   return frames;
 }
 
+// The recording played in a loop, with a gap at every restart so that time never runs back.
+struct Replay {
+  std::vector<BodyPose> frames = recording(3000);
+  std::size_t i = 0;
+  double t0 = 0.0;
+  BodyPose next() {
+    BodyPose p = frames[i % frames.size()];
+    p.capture_time += t0;
+    if (++i % frames.size() == 0) t0 += 100.0 + static_cast<double>(frames.size()) / 30.0;
+    return p;
+  }
+};
+
 void run(benchmark::State& state, const RetargetConfig& cfg) {
   const model::RobotModel m = model::loadUrdfFile(kUrdf);
   kinematics::KinematicsData kin(m);
   kinematics::forwardKinematics(m, kin, m.neutralConfiguration());
   Retargeter rt(m, cfg);
-  const auto frames = recording(3000);
-  std::size_t i = 0;
-  double t0 = 0.0;
-  for (auto _ : state) {
-    BodyPose p = frames[i % frames.size()];
-    p.capture_time += t0;
-    if (++i % frames.size() == 0) t0 += 100.0 + static_cast<double>(frames.size()) / 30.0;  // loop with a gap: time never runs back
-    benchmark::DoNotOptimize(rt.update(p, kin).arms[0].wrist);
-  }
+  Replay replay;
+  for (auto _ : state) benchmark::DoNotOptimize(rt.update(replay.next(), kin).arms[0].wrist);
 }
 
 void BM_Retarget_Gated(benchmark::State& state) { run(state, RetargetConfig{}); }
@@ -67,13 +73,9 @@ BENCHMARK(BM_Retarget_GateOpen);
 
 void BM_OutlierGate_Apply(benchmark::State& state) {
   OutlierGate gate(GateParams{}, 0.5);
-  const auto frames = recording(3000);
-  std::size_t i = 0;
-  double t0 = 0.0;
+  Replay replay;
   for (auto _ : state) {
-    BodyPose p = frames[i % frames.size()];
-    p.capture_time += t0;
-    if (++i % frames.size() == 0) t0 += 100.0 + static_cast<double>(frames.size()) / 30.0;
+    BodyPose p = replay.next();
     gate.apply(p);
     benchmark::DoNotOptimize(p.joints[0].p);
   }
