@@ -781,7 +781,9 @@ class MarkersImagesTest(ServerTest):
             for name in ("png", "jpeg"):
                 self.assertLess(median[name] - median[name + " baseline"], 0.010, f"{name}: the header check")
             self.assertLess(median["jpeg"], 0.010, "the JPEG bomb (its bytes are few): the whole round trip")
-            self.assertLess(rss1 - rss0, 20 * 1024, "memory stays flat (a decode would take 400 MB)")
+            # One decode of a 20000x20000 bomb takes 400 MB (grey) to 1.2 GB; a quarter of that is the bound, as
+            # the bodies themselves pass through the allocator (AddressSanitizer's quarantine keeps ~20 MB of them).
+            self.assertLess(rss1 - rss0, 100 * 1024, "memory stays flat (a decode would take 400 MB)")
             self.assertEqual(metric(srv, "capstack_camera_frames_processed_total"), processed0, "nothing was decoded")
             # The camera's size is checked the same way, and over the WebSocket too.
             status, answer, _ = h.post("/api/cameras/front/image", grey_png(320, 240))
