@@ -3,6 +3,7 @@
 // collision parameters a test needs, written as the same JSON a user would write.
 #include "capstack/scenario/scenario.hpp"
 #include "capstack/tasks/frame_task.hpp"
+#include "capstack/tasks/joint_tasks.hpp"
 #include "test_paths.hpp"
 
 #include <fstream>
@@ -16,6 +17,16 @@ inline tasks::FrameTask& frameTask(controller::Controller& c, const std::string&
   auto* t = dynamic_cast<tasks::FrameTask*>(c.stack().find(name));
   if (t == nullptr) throw std::runtime_error("no frame task '" + name + "'");
   return *t;
+}
+
+// Switches the stall hold on (docs/tasks.md, "Resting against a constraint") for the frame tasks
+// and the posture, with the settings the docs give as an example.
+inline void enableStallHold(controller::Controller& c) {
+  for (const auto& level : c.stack().levels())
+    for (const auto& t : level) {
+      if (auto* f = dynamic_cast<tasks::FrameTask*>(t.get())) f->setStall({0.005, 0.05}, {0.01, 0.05});
+      if (auto* p = dynamic_cast<tasks::PostureTask*>(t.get())) p->setStall({0.01, 0.05});
+    }
 }
 
 // Where tests write figures (CSV) and screenshots: $CAPSTACK_ARTIFACT_DIR or build/test-artifacts.

@@ -4,6 +4,7 @@
 #include "capstack/scenario/json_values.hpp"
 #include "capstack/scenario/task_factory.hpp"
 #include "capstack/tasks/joint_tasks.hpp"
+#include "capstack/tasks/stall_hold.hpp"
 #include "demo_controller.hpp"
 
 #include <gmock/gmock.h>
@@ -340,4 +341,69 @@ TEST(MotionStats, CountsChatterAndAcceleration) {
   EXPECT_DOUBLE_EQ(stats.maxAcceleration(), 200.0);
   EXPECT_EQ(stats.maxAccelerationJoint(), 0);
   EXPECT_DOUBLE_EQ(stats.maxAccelerationRatio(), 20.0);
+}
+
+// StallHold on its own: an error the task cannot reduce becomes an offset after `time`, a moved
+// target releases it by the distance moved, held ticks and a moving task never count.
+TEST(StallHold, OffsetAfterTheStallReleasedByTargetMotion) {
+  const tasks::StallSettings s{0.005, 0.05};
+  const double dt = 0.002, gain = 10.0;
+  tasks::StallHold hold;
+  Eigen::Vector3d e(0.1, 0.0, 0.0), e_ref;
+  const Eigen::Vector3d still = Eigen::Vector3d::Zero();
+  for (int k = 0; k < 24; ++k) hold.update(e, still, 0.0, gain, true, dt, s, e_ref);
+  EXPECT_FALSE(hold.holding()) << "24 ticks are less than 50 ms";
+  EXPECT_EQ(e_ref, e);
+  hold.update(e, still, 0.0, gain, true, dt, s, e_ref);
+  ASSERT_TRUE(hold.holding());
+  EXPECT_EQ(e_ref, Eigen::Vector3d::Zero());
+  // The target moves by 3 cm sideways: the reference follows the motion, the offset shrinks by 3 cm.
+  e = Eigen::Vector3d(0.1, 0.03, 0.0);
+  hold.update(e, still, 0.03, gain, true, dt, s, e_ref);
+  EXPECT_NEAR(hold.offset().norm(), 0.07, 1e-12);
+  EXPECT_TRUE(e_ref.isApprox(e - Eigen::Vector3d(0.07, 0.0, 0.0), 1e-12));
+  // Moved further than the rest of the offset: the whole error is back.
+  hold.update(e, still, 0.2, gain, true, dt, s, e_ref);
+  EXPECT_FALSE(hold.holding());
+  EXPECT_EQ(e_ref, e);
+
+  tasks::StallHold held, moving, off;
+  for (int k = 0; k < 100; ++k) {
+    held.update(e, still, 0.0, gain, false, dt, s, e_ref);                                     // a held robot
+    moving.update(e, e.normalized() * (0.006 * dt), 0.0, gain, true, dt, s, e_ref);            // 6 mm/s towards it
+    off.update(e, still, 0.0, gain, true, dt, tasks::StallSettings{0.0, 0.05}, e_ref);         // switched off
+  }
+  EXPECT_FALSE(held.holding());
+  EXPECT_FALSE(moving.holding());
+  EXPECT_FALSE(off.holding());
+  // A small error asks for no more than twice the stall speed: nothing to hold back.
+  tasks::StallHold small;
+  for (int k = 0; k < 100; ++k) small.update(Eigen::Vector3d(0.0009, 0, 0), still, 0.0, gain, true, dt, s, e_ref);
+  EXPECT_FALSE(small.holding());
+}
+
+// In the controller: a hand stalled against the torso rests, follows its target out again and
+// reaches a reachable target exactly; a target set while the robot is held is reached after release.
+TEST(Controller, StalledHandRestsAndReachesTheNextTarget) {
+  auto c = scenario::buildController(test::demoScenario());
+  test::enableStallHold(*c);
+  auto& left = test::frameTask(*c, "left_wrist");
+  left.setTargetPosition({0.0, 0.15, 1.1});  // inside the torso, on the left hand's side
+  for (int i = 0; i < 1500; ++i) c->tick(0.002);
+  EXPECT_TRUE(left.stalled());
+  EXPECT_GT(left.error(), 0.02);
+  EXPECT_LT(c->qdot().cwiseAbs().maxCoeff(), 1e-3);
+  left.setTargetPosition({0.35, 0.3, 1.05});
+  for (int i = 0; i < 1500; ++i) c->tick(0.002);
+  EXPECT_FALSE(left.stalled());
+  EXPECT_LT(left.error(), 2e-3);
+
+  c->setHold(true);
+  c->tick(0.002);
+  left.setTargetPosition({0.3, 0.45, 1.2});
+  for (int i = 0; i < 200; ++i) c->tick(0.002);
+  EXPECT_FALSE(left.stalled()) << "held ticks are no stall";
+  c->setHold(false);
+  for (int i = 0; i < 1500; ++i) c->tick(0.002);
+  EXPECT_LT(left.error(), 2e-3);
 }

@@ -174,34 +174,44 @@ void run(controller::Controller& c, Monitor& mon, double seconds, Drive drive, c
 }  // namespace
 
 // 1. Both wrist targets held inside the torso for 5 s (crossed: the left target is on the robot's
-// right). The hands come to rest against the body. Not asserted, only printed: every |q̇| below
-// 1e-3 rad/s after 1 s (the goal), which the stack misses — the lower-priority right arm
-// keeps creeping along the left forearm (docs/tasks.md, "Experiments").
-TEST(MotionQuality, WristsHeldInsideTheTorso) {
+// right). The hands come to rest against the body. With the bundled stack the joints keep creeping
+// (printed); with the stall hold on (docs/tasks.md, "Resting against a constraint") every |q̇| is
+// below 1e-3 rad/s over the last 2 s (asserted). The goal is from 1 s on, which the approach
+// itself rules out: the hands are still on their way to the body until ~2.2 s.
+namespace {
+void wristsHeldInsideTheTorso(bool stall_hold) {
   auto c = demo();
+  if (stall_hold) test::enableStallHold(*c);
   auto& left = test::frameTask(*c, "left_wrist");
   auto& right = test::frameTask(*c, "right_wrist");
   left.setTargetPosition({0.0, -0.1, 1.23});
   right.setTargetPosition({0.0, 0.1, 1.23});
   Monitor mon(*c);
   mon.rest_from = 1.0;
-  double hand_speed_last_second = 0.0, joint_speed_last_second = 0.0;
+  double hand_speed_last_second = 0.0, joint_speed_last_two_seconds = 0.0, moving_until = 0.0;
   Eigen::Vector3d prev_left = left.current().translation(), prev_right = right.current().translation();
   run(*c, mon, 5.0, [&](double t) {
     const Eigen::Vector3d pl = left.current().translation(), pr = right.current().translation();
-    if (t >= 4.0) {
-      hand_speed_last_second = std::max({hand_speed_last_second, (pl - prev_left).norm() / kDt, (pr - prev_right).norm() / kDt});
-      joint_speed_last_second = std::max(joint_speed_last_second, c->qdot().cwiseAbs().maxCoeff());
-    }
+    const double joint_speed = c->qdot().cwiseAbs().maxCoeff();  // the command of the tick before t
+    if (joint_speed >= 1e-3) moving_until = t;
+    if (t >= 3.0) joint_speed_last_two_seconds = std::max(joint_speed_last_two_seconds, joint_speed);
+    if (t >= 4.0) hand_speed_last_second = std::max({hand_speed_last_second, (pl - prev_left).norm() / kDt, (pr - prev_right).norm() / kDt});
     prev_left = pl, prev_right = pr;
-  }, "motion_wrists_inside_torso.csv");
-  mon.print("wrists held inside the torso, 5 s");
-  std::printf("[motion]   last second: hands move at most %.2f mm/s, joints at most %.3f rad/s\n", hand_speed_last_second * 1e3,
-              joint_speed_last_second);
+  }, stall_hold ? "motion_wrists_inside_torso_stall_hold.csv" : "motion_wrists_inside_torso.csv");
+  mon.print(stall_hold ? "wrists held inside the torso, 5 s, stall hold on" : "wrists held inside the torso, 5 s");
+  std::printf("[motion]   at rest (every |qd| < 1e-3 rad/s) from t = %.2f s; last 2 s: joints at most %.2e rad/s; "
+              "last second: hands at most %.3f mm/s\n", moving_until, joint_speed_last_two_seconds, hand_speed_last_second * 1e3);
   mon.expectServoGrade();
+  if (stall_hold) {
+    EXPECT_LT(joint_speed_last_two_seconds, 1e-3) << "the joints rest against the body";
+  }
   EXPECT_LT(hand_speed_last_second, kHandRestSpeed) << "the hands rest against the body";
   EXPECT_LT(mon.min_margin, 0.01) << "the targets must press the arms against the body";
 }
+}  // namespace
+
+TEST(MotionQuality, WristsHeldInsideTheTorso) { wristsHeldInsideTheTorso(false); }
+TEST(MotionQuality, WristsHeldInsideTheTorsoRestWithTheStallHold) { wristsHeldInsideTheTorso(true); }
 
 // 2. The wrists driven into each other, each target beyond the other hand.
 TEST(MotionQuality, WristsDrivenIntoEachOther) {

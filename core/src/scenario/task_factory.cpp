@@ -46,12 +46,12 @@ const TypeKeys* typeKeys(std::string_view type) {
     return TypeKeys{spec, update};
   };
   static const std::vector<std::pair<std::string_view, TypeKeys>> table{
-      {"position", keys({"link", "offset"}, {"target"})},
-      {"orientation", keys({"link", "offset"}, {"target"})},
-      {"pose", keys({"link", "offset"}, {"target"})},
+      {"position", keys({"link", "offset"}, {"target", "stall_speed", "stall_angular_speed", "stall_time"})},
+      {"orientation", keys({"link", "offset"}, {"target", "stall_speed", "stall_angular_speed", "stall_time"})},
+      {"pose", keys({"link", "offset"}, {"target", "stall_speed", "stall_angular_speed", "stall_time"})},
       {"gaze", keys({"link", "axis", "origin"}, {"target"})},
       {"joint_limits", keys({}, {"velocity_scale"})},
-      {"posture", keys({}, {"weights", "reference"})},
+      {"posture", keys({}, {"weights", "reference", "stall_speed", "stall_time"})},
       {"collision", keys({}, {"self", "objects", "object_velocity", "braking_share"})},
       {"multi_point", keys({"points"}, {"targets"})},
   };
@@ -94,8 +94,24 @@ Eigen::VectorXd jointVector(const json& j, const model::RobotModel& model, Eigen
 }
 
 // Checked setters shared by makeTask and updateTask; each validates everything before changing.
+// When a task counts as stalled against a constraint (stall_hold.hpp): speeds ≥ 0 (0 = off), time > 0.
+tasks::StallSettings stallSettings(const json& p, const char* speed_key, const tasks::StallSettings& now, const std::string& where) {
+  const tasks::StallSettings s{numberOr(p, speed_key, now.speed, where), numberOr(p, "stall_time", now.time, where)};
+  if (!(s.speed >= 0.0)) throw std::invalid_argument(where + "." + speed_key + ": must be >= 0 (0 switches the stall hold off)");
+  if (!(s.time > 0.0)) throw std::invalid_argument(where + ".stall_time: must be > 0 [s]");
+  return s;
+}
+
+bool stallChanged(const tasks::StallSettings& a, const tasks::StallSettings& b) { return a.speed != b.speed || a.time != b.time; }
+
 bool applyFrame(tasks::FrameTask& t, const json& p, const std::string& where) {
-  if (!p.contains("target")) return false;
+  const tasks::StallSettings linear = stallSettings(p, "stall_speed", t.linearStall(), where);
+  const tasks::StallSettings angular = stallSettings(p, "stall_angular_speed", t.angularStall(), where);
+  const bool stall_changed = stallChanged(linear, t.linearStall()) || stallChanged(angular, t.angularStall());
+  if (!p.contains("target")) {
+    t.setStall(linear, angular);
+    return stall_changed;
+  }
   const json& target = p["target"];
   const std::string w = where + ".target";
   if (!target.is_object()) throw std::invalid_argument(w + ": expected {position?, orientation?, velocity?, angular_velocity?}");
@@ -120,7 +136,8 @@ bool applyFrame(tasks::FrameTask& t, const json& p, const std::string& where) {
                         q_W.normalized().coeffs() != t.targetOrientation().normalized().coeffs());
   t.setTargetPosition(p_W, v_W);
   t.setTargetOrientation(q_W, w_W);
-  return changed;
+  t.setStall(linear, angular);
+  return changed || stall_changed;
 }
 
 bool applyGaze(tasks::GazeTask& t, const json& p, const std::string& where) {
@@ -149,9 +166,11 @@ bool applyPosture(tasks::PostureTask& t, const json& p, const model::RobotModel&
     if (p["reference"] == "home") ref = home;
     else ref = jointVector(p["reference"], model, ref, where + ".reference");
   }
-  const bool changed = w != t.weights() || ref != t.reference();
+  const tasks::StallSettings stall = stallSettings(p, "stall_speed", t.stall(), where);
+  const bool changed = w != t.weights() || ref != t.reference() || stallChanged(stall, t.stall());
   t.setWeights(w);
   t.setReference(ref);
+  t.setStall(stall);
   return changed;
 }
 
@@ -295,6 +314,10 @@ json describeTask(const tasks::Task& task, const model::RobotModel& model) {
     j["target"] = target;
     j["max_speed"] = f->maxSpeed();
     j["max_angular_speed"] = f->maxAngularSpeed();
+    j["stall_speed"] = f->linearStall().speed;
+    j["stall_angular_speed"] = f->angularStall().speed;
+    j["stall_time"] = f->linearStall().time;
+    j["stalled"] = f->stalled();
   } else if (const auto* g = dynamic_cast<const tasks::GazeTask*>(&task)) {
     j["link"] = model.links[static_cast<std::size_t>(g->link())].name;
     j["target"] = toJson(g->target());

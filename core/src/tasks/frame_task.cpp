@@ -1,5 +1,6 @@
 #include "capstack/tasks/frame_task.hpp"
 
+#include <cmath>
 #include <stdexcept>
 
 namespace capstack::tasks {
@@ -45,17 +46,43 @@ void FrameTask::holdCurrent(const kinematics::KinematicsData& kin) {
   R_target_ = Eigen::Quaterniond(X.linear());
   v_target_.setZero();
   w_target_.setZero();
+  hold_linear_.reset();
+  hold_angular_.reset();
+}
+
+bool FrameTask::setStall(const StallSettings& linear, const StallSettings& angular) {
+  auto valid = [](const StallSettings& s) { return std::isfinite(s.speed) && s.speed >= 0.0 && std::isfinite(s.time) && s.time > 0.0; };
+  if (!valid(linear) || !valid(angular)) return false;
+  stall_linear_ = linear;
+  stall_angular_ = angular;
+  if (linear.speed == 0.0) hold_linear_.reset();
+  if (angular.speed == 0.0) hold_angular_.reset();
+  return true;
 }
 
 void FrameTask::prepare(TaskContext& ctx) {
   X_WF_ = ctx.kin.X_WL[static_cast<std::size_t>(link_)] * X_LF_;
-  e_pos_ = p_target_ - X_WF_.translation();
-  e_rot_ = rotationLog(R_target_.toRotationMatrix() * X_WF_.linear().transpose());
+  const Eigen::Vector3d e_pos = p_target_ - X_WF_.translation();
+  const Eigen::Vector3d e_rot = rotationLog(R_target_.toRotationMatrix() * X_WF_.linear().transpose());
   switch (mode_) {
-    case Mode::Position: error_ = e_pos_.norm(); break;
-    case Mode::Orientation: error_ = e_rot_.norm(); break;
-    case Mode::Pose: error_ = std::sqrt(e_pos_.squaredNorm() + e_rot_.squaredNorm()); break;
+    case Mode::Position: error_ = e_pos.norm(); break;
+    case Mode::Orientation: error_ = e_rot.norm(); break;
+    case Mode::Pose: error_ = std::sqrt(e_pos.squaredNorm() + e_rot.squaredNorm()); break;
   }
+  if (!seen_) X_WF_prev_ = X_WF_, p_target_prev_ = p_target_, R_target_prev_ = R_target_, seen_ = true;
+  const bool commanding = ctx.qdot.squaredNorm() > 0.0;
+  const Eigen::Vector3d moved = X_WF_.translation() - X_WF_prev_.translation();
+  const Eigen::Vector3d turned = rotationLog(X_WF_.linear() * X_WF_prev_.linear().transpose());
+  e_pos_ = e_pos;
+  e_rot_ = e_rot;
+  if (mode_ != Mode::Orientation)
+    hold_linear_.update(e_pos, moved, (p_target_ - p_target_prev_).norm(), gain_, commanding, ctx.dt, stall_linear_, e_pos_);
+  if (mode_ != Mode::Position)
+    hold_angular_.update(e_rot, turned, R_target_.angularDistance(R_target_prev_), gain_, commanding, ctx.dt, stall_angular_,
+                         e_rot_);
+  X_WF_prev_ = X_WF_;
+  p_target_prev_ = p_target_;
+  R_target_prev_ = R_target_;
 }
 
 int FrameTask::addRows(TaskContext& ctx, solver::Level& level) {

@@ -47,8 +47,16 @@ int JointLimitTask::addRows(TaskContext& /*ctx*/, solver::Level& level) {
 
 PostureTask::PostureTask(std::string name, const model::RobotModel& model)
     : Task(std::move(name)), weights_(Eigen::VectorXd::Ones(model.nq)), q_ref_(model.neutralConfiguration()),
-      row_(Eigen::RowVectorXd::Zero(model.nq)) {
+      row_(Eigen::RowVectorXd::Zero(model.nq)), hold_(model.nq), q_prev_(model.nq), e_(model.nq), moved_(model.nq),
+      e_ref_(model.nq) {
   gain_ = 0.0;
+}
+
+bool PostureTask::setStall(const StallSettings& s) {
+  if (!(std::isfinite(s.speed) && s.speed >= 0.0 && std::isfinite(s.time) && s.time > 0.0)) return false;
+  stall_ = s;
+  if (s.speed == 0.0) hold_.reset();
+  return true;
 }
 
 bool PostureTask::setWeights(const Eigen::VectorXd& w) {
@@ -64,16 +72,21 @@ bool PostureTask::setReference(const Eigen::VectorXd& q_ref) {
 }
 
 void PostureTask::prepare(TaskContext& ctx) {
-  error_ = (weights_.array() * (q_ref_ - ctx.q).array()).matrix().norm();
+  e_ = weights_.cwiseProduct(q_ref_ - ctx.q);
+  error_ = e_.norm();
+  if (!seen_) q_prev_ = ctx.q, seen_ = true;
+  moved_ = weights_.cwiseProduct(ctx.q - q_prev_);
+  q_prev_ = ctx.q;
+  hold_.update(e_, moved_, moved_.norm(), gain_, ctx.qdot.squaredNorm() > 0.0, ctx.dt, stall_, e_ref_);
 }
 
-int PostureTask::addRows(TaskContext& ctx, solver::Level& level) {
+int PostureTask::addRows(TaskContext& /*ctx*/, solver::Level& level) {
   int rows = 0;
   for (Eigen::Index i = 0; i < weights_.size(); ++i) {
     if (weights_[i] == 0.0) continue;
     row_.setZero();
     row_[i] = weights_[i];
-    rows += level.addEquality(row_, weights_[i] * gain_ * (q_ref_[i] - ctx.q[i])) >= 0;
+    rows += level.addEquality(row_, gain_ * e_ref_[i]) >= 0;
   }
   return rows;
 }

@@ -3,8 +3,11 @@
 //   position:     Jv q̇ = k (p* − p) + v*              (3 rows)
 //   orientation:  Jω q̇ = k log(R* Rᵀ) + ω*            (3 rows, log map, world frame)
 //   pose:         both, linear rows first             (6 rows)
+// The error in the reference is less the part a constraint keeps the frame from reducing once it
+// has stalled (stall_hold.hpp); error() reports the whole error.
 // p, R are the frame's pose in the world; the frame is X_LF on link L.
 
+#include "capstack/tasks/stall_hold.hpp"
 #include "capstack/tasks/task.hpp"
 
 namespace capstack::tasks {
@@ -40,6 +43,14 @@ class FrameTask final : public Task {
   // Set the target to the current pose (after forwardKinematics on kin).
   void holdCurrent(const kinematics::KinematicsData& kin);
 
+  // When the frame counts as stalled against a constraint (linear [m/s], angular [rad/s] and the
+  // time [s]); speeds of 0 switch that part off. Rejects negative or non-finite values, time ≤ 0.
+  bool setStall(const StallSettings& linear, const StallSettings& angular);
+  const StallSettings& linearStall() const { return stall_linear_; }
+  const StallSettings& angularStall() const { return stall_angular_; }
+  // Whether part of the error is held back because the frame stalled (after prepare()).
+  bool stalled() const { return hold_linear_.holding() || hold_angular_.holding(); }
+
  private:
   Mode mode_;
   int link_;
@@ -48,7 +59,13 @@ class FrameTask final : public Task {
   Eigen::Quaterniond R_target_ = Eigen::Quaterniond::Identity();
   Eigen::Vector3d w_target_ = Eigen::Vector3d::Zero();
   Eigen::Isometry3d X_WF_ = Eigen::Isometry3d::Identity();
-  Eigen::Vector3d e_pos_ = Eigen::Vector3d::Zero(), e_rot_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d e_pos_ = Eigen::Vector3d::Zero(), e_rot_ = Eigen::Vector3d::Zero();  // in the reference
+  StallSettings stall_linear_, stall_angular_;  // off
+  StallHold hold_linear_, hold_angular_;
+  bool seen_ = false;  // a previous prepare() to compare with
+  Eigen::Isometry3d X_WF_prev_ = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d p_target_prev_ = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond R_target_prev_ = Eigen::Quaterniond::Identity();
   kinematics::Matrix6X J_;
   Eigen::RowVectorXd row_;  // contiguous copy of one Jacobian row (a strided Ref would allocate)
 };

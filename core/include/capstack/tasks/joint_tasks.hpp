@@ -20,6 +20,7 @@
 // PostureTask (thesis eq. 5.6, the lowest level): W q̇ = W k (q_ref − q) with diagonal weights W;
 // with k = 0 it is the thesis's joint weighting W q̇ = 0, minimising weighted joint speed.
 
+#include "capstack/tasks/stall_hold.hpp"
 #include "capstack/tasks/task.hpp"
 
 namespace capstack::tasks {
@@ -55,9 +56,21 @@ class PostureTask final : public Task {
   const Eigen::VectorXd& weights() const { return weights_; }
   const Eigen::VectorXd& reference() const { return q_ref_; }
 
+  // When the posture counts as stalled against the levels above it (stall_hold.hpp): its weighted
+  // joint-space speed towards the reference [rad/s] and the time [s]. The held-back part shrinks
+  // as the robot moves (by its weighted joint-space motion), so the posture returns once the
+  // robot is moved again. Rejects negative or non-finite speeds, time ≤ 0.
+  bool setStall(const StallSettings& s);
+  const StallSettings& stall() const { return stall_; }
+  bool stalled() const { return hold_.holding(); }
+
  private:
   Eigen::VectorXd weights_, q_ref_;
   Eigen::RowVectorXd row_;
+  StallSettings stall_;  // off
+  StallHold hold_;
+  Eigen::VectorXd q_prev_, e_, moved_, e_ref_;
+  bool seen_ = false;
 };
 
 }  // namespace capstack::tasks
