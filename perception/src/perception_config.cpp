@@ -22,6 +22,21 @@ const char* roleName(Role r) {
   return "obstacle";
 }
 
+const char* targetModeName(TargetMode m) {
+  switch (m) {
+    case TargetMode::Object: return "object";
+    case TargetMode::Operator: return "operator";
+    case TargetMode::Blend: return "blend";
+  }
+  return "object";
+}
+
+std::optional<TargetMode> targetModeFromName(std::string_view name) {
+  for (const TargetMode m : {TargetMode::Object, TargetMode::Operator, TargetMode::Blend})
+    if (name == targetModeName(m)) return m;
+  return std::nullopt;
+}
+
 double PerceptionConfig::tagSize(int id) const {
   const auto it = tag_sizes.find(id);
   return it == tag_sizes.end() ? default_tag_size : it->second;
@@ -86,6 +101,43 @@ ObjectSpec parseObject(const json& j, const std::string& where_in) {
   return o;
 }
 
+// "target_modes": {task: "object" | "operator" | "blend" | {"mode": ..., "weight": w}}; every task
+// must be one an object of the map steers.
+std::map<std::string, TargetModeSpec> parseTargetModes(const json& j, const std::vector<ObjectSpec>& objects) {
+  std::map<std::string, TargetModeSpec> modes;
+  if (j.is_null()) return modes;
+  if (!j.is_object()) throw std::invalid_argument("perception.target_modes: expected {task: mode}");
+  std::set<std::string> steered;
+  for (const auto& o : objects) {
+    if (o.role == Role::Obstacle) continue;
+    if (!o.gaze_task.empty()) steered.insert(o.gaze_task);
+    if (!o.reach_task.empty()) steered.insert(o.reach_task);
+  }
+  for (const auto& [task, v] : j.items()) {
+    const std::string where = "perception.target_modes." + task;
+    if (!steered.count(task)) throw std::invalid_argument(where + ": no gaze or grasp object of the map steers this task");
+    TargetModeSpec spec;
+    const json* mode = &v;
+    if (v.is_object()) {
+      for (auto it = v.begin(); it != v.end(); ++it)
+        if (it.key() != "mode" && it.key() != "weight")
+          throw std::invalid_argument(where + "." + it.key() + ": unknown field (expected mode, weight)");
+      if (!v.contains("mode")) throw std::invalid_argument(where + ".mode: missing");
+      mode = &v["mode"];
+    }
+    const auto m = mode->is_string() ? targetModeFromName(mode->get<std::string>()) : std::nullopt;
+    if (!m) throw std::invalid_argument(where + ": expected \"object\", \"operator\" or \"blend\"");
+    spec.mode = *m;
+    if (v.is_object() && v.contains("weight")) {
+      if (spec.mode != TargetMode::Blend) throw std::invalid_argument(where + ".weight: only for mode \"blend\"");
+      spec.weight = scenario::number(v["weight"], where + ".weight");
+      if (!(spec.weight >= 0.0 && spec.weight <= 1.0)) throw std::invalid_argument(where + ".weight: must be in [0, 1]");
+    }
+    modes[task] = spec;
+  }
+  return modes;
+}
+
 PerceptionConfig parseBody(const json& j, const model::RobotModel& model) {
   if (!j.is_object()) throw std::invalid_argument("perception: expected an object (or a file name)");
   PerceptionConfig c;
@@ -133,6 +185,7 @@ PerceptionConfig parseBody(const json& j, const model::RobotModel& model) {
     if (!tags.insert(o.tag).second) throw std::invalid_argument("perception.objects: tag " + std::to_string(o.tag) + " is mapped twice");
     if (!object_names.insert(o.name).second) throw std::invalid_argument("perception.objects: duplicate object '" + o.name + "'");
   }
+  c.target_modes = parseTargetModes(j.value("target_modes", json()), c.objects);
   return c;
 }
 

@@ -27,7 +27,7 @@ capstack_api_tests(SCRIPT test_server.py
 # State-frame fields for visualisers (link poses, object slots).
 capstack_api_tests(SCRIPT test_state_frames.py GROUPS Links ObjectSlot)
 # Marker perception end to end: frames rendered by capstack-tag-sequence.
-capstack_api_tests(SCRIPT test_markers.py TIMEOUT 300 GROUPS Markers MarkersToken MarkersRoles MarkersLinkCamera MarkersCapture MarkersRecord MarkersImages)
+capstack_api_tests(SCRIPT test_markers.py TIMEOUT 300 GROUPS Markers MarkersToken MarkersRoles MarkersTargetModes MarkersTargetModesNoPerception MarkersLinkCamera MarkersCapture MarkersRecord MarkersImages)
 # Skeleton teleoperation end to end; the demo replay takes ~25 s.
 capstack_api_tests(SCRIPT test_skeleton.py PREFIX Skeleton TIMEOUT 240 GROUPS Formats BadInput Drop Demo Record Gate Acks Lag)
 # Motion quality at the full stream rate (500 Hz): our own distances, FK and accelerations from

@@ -476,6 +476,134 @@ class MarkersRolesTest(ServerTest):
         self.run_async(body())
 
 
+def scenario_with_perception(extra):
+    """The bundled scenario with absolute paths and its perception inline, updated by `extra`, in a temp file."""
+    with open(SCENARIO) as f:
+        doc = json.load(f)
+    base = os.path.dirname(SCENARIO)
+    for k in ("urdf", "capsules", "srdf"):
+        doc["robot"][k] = os.path.join(base, doc["robot"][k])
+    with open(os.path.join(base, doc["perception"])) as f:
+        doc["perception"] = json.load(f)
+    doc["perception"].update(extra)
+    f = tempfile.NamedTemporaryFile("w", suffix=".json", delete=False)
+    json.dump(doc, f)
+    f.close()
+    return f.name
+
+
+class MarkersTargetModesTest(ServerTest):
+    """Object or operator (docs/markers.md): the bottle's reach task right_wrist in the modes
+    operator (from the scenario), object and blend, switched at run time, and bad input."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.bottle, _ = render(os.path.join(cls.tmp.name, "bottle"), "--tag", "2", "--frames", "4",
+                               "--from", "0.45,-0.3,1.0", "--to", "0.45,-0.3,1.0", "--tilt", "10")
+        cls.scenario = scenario_with_perception({"target_modes": {"right_wrist": "operator"}})
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+        os.unlink(cls.scenario)
+
+    def setUp(self):
+        self.args = ("--scenario", self.scenario, "--lease-timeout", "2")
+        super().setUp()
+
+    def test_modes_from_the_scenario_and_switched_at_run_time(self):
+        async def body():
+            model = json.loads(self.server.get("/api/model")[2])
+            self.assertEqual(model["target_modes"]["right_wrist"], {"mode": "operator", "weight": None, "objects": ["bottle"]})
+            self.assertEqual(model["target_modes"]["head_gaze"], {"mode": "object", "weight": None, "objects": ["cup"]})
+            self.assertEqual(model["target_modes"]["right_hand_gaze"]["objects"], ["bottle"])
+            c = await self.operator()
+            beat = Beat(c)
+            # Bad input: nothing changes, the server runs on.
+            bad = [({"task": "right_wrist", "mode": "robot"}, "invalid_field", "mode: expected"),
+                   ({"task": "right_wrist", "mode": "object", "weight": 0.5}, "invalid_field", "weight: only for mode"),
+                   ({"task": "right_wrist", "mode": "blend", "weight": 1.5}, "out_of_range", "weight: must be in [0, 1]"),
+                   ({"task": "right_wrist", "mode": "blend", "weight": "half"}, "invalid_field", "weight: expected a number"),
+                   ({"task": "right_wrist", "mode": "blend", "share": 0.5}, "invalid_field", "share: unknown field"),
+                   ({"mode": "blend"}, "invalid_field", "task: missing"),
+                   ({"task": "left_wrist", "mode": "operator"}, "unknown_task", "no object of the perception map steers task 'left_wrist'")]
+            for k, (fields, code, text) in enumerate(bad):
+                e = await c.call({"type": "set_target_mode", "id": f"bad{k}", **fields})
+                self.assertEqual((e["type"], e.get("code")), ("error", code), e)
+                self.assertIn(text, e["message"])
+            # 1. operator (the scenario's mode): the bottle is tracked but never written into the task.
+            p_op = [0.35, -0.4, 1.1]
+            a = await c.call({"type": "set_targets", "id": "t1", "targets": {"right_wrist": {"position": p_op}}})
+            self.assertEqual(a["type"], "ack", a)
+            await post_frames(c, self.bottle, 0.8, prefix="a")
+            s = await c.fresh_state()
+            bottle = tracked(s, "bottle")
+            self.assertTrue(bottle["seen"] and not bottle["stale"])
+            self.assertEqual(s["perception"]["target_modes"]["right_wrist"], {"mode": "operator", "weight": None, "steered_by": None})
+            self.assertLess(norm(sub(s["targets"]["right_wrist"]["position"], p_op)), 1e-5, "the operator's target stands")
+            a = await c.call({"type": "set_targets", "id": "t2", "targets": {"right_wrist": {"position": p_op}}})
+            self.assertEqual(a["type"], "ack", a)
+            await c.event("object_stale", timeout=5)  # and going stale writes nothing either
+            s = await c.fresh_state()
+            self.assertLess(norm(sub(s["targets"]["right_wrist"]["position"], p_op)), 1e-5)
+            # 2. object: the bottle takes the wrist (with an event), the operator's set_targets is refused.
+            a = await c.call({"type": "set_target_mode", "id": "m1", "task": "right_wrist", "mode": "object"})
+            self.assertEqual((a["type"], a["mode"], a["weight"], a["objects"]), ("ack", "object", None, ["bottle"]), a)
+            e = await c.event("target_mode")
+            self.assertEqual((e["task"], e["mode"]), ("right_wrist", "object"))
+            await post_frames(c, self.bottle, 0.6, prefix="b")
+            e = await c.event("target_steering")
+            self.assertEqual((e["task"], e["mode"], e["object"]), ("right_wrist", "object", "bottle"))
+            s = await c.fresh_state()
+            self.assertEqual(s["perception"]["target_modes"]["right_wrist"]["steered_by"], "bottle")
+            self.assertLess(norm(sub(s["targets"]["right_wrist"]["position"], tracked(s, "bottle")["position"])), 1e-5)
+            e = await c.call({"type": "set_targets", "id": "t3", "targets": {"right_wrist": {"position": p_op}}})
+            self.assertEqual((e["type"], e.get("code")), ("error", "task_owned"), e)
+            self.assertIn("'bottle'", e["message"])
+            # 3. blend, a quarter the object's: target = 0.75 operator + 0.25 object.
+            a = await c.call({"type": "set_target_mode", "id": "m2", "task": "right_wrist", "mode": "blend", "weight": 0.25})
+            self.assertEqual((a["type"], a["mode"], a["weight"]), ("ack", "blend", 0.25), a)
+            a = await c.call({"type": "set_targets", "id": "t4", "targets": {"right_wrist": {"position": p_op}}})
+            self.assertEqual(a["type"], "ack", a)
+            await post_frames(c, self.bottle, 0.4, prefix="c")
+            s = await c.fresh_state()
+            obj = tracked(s, "bottle")["position"]
+            want = [0.75 * a_ + 0.25 * b_ for a_, b_ in zip(p_op, obj)]
+            got = s["targets"]["right_wrist"]["position"]
+            print(f"\n[ markers ] blend 0.25: target {norm(sub(got, want)) * 1000:.3f} mm from 0.75 operator + 0.25 bottle, "
+                  f"{norm(sub(got, p_op)) * 1000:.1f} mm from the operator's", file=sys.stderr)
+            self.assertLess(norm(sub(got, want)), 1e-5)
+            self.assertGreater(norm(sub(got, p_op)), 0.01, "the bottle pulls the target")
+            self.assertEqual(s["perception"]["target_modes"]["right_wrist"], {"mode": "blend", "weight": 0.25, "steered_by": "bottle"})
+            model = json.loads(self.server.get("/api/model")[2])
+            self.assertEqual(model["target_modes"]["right_wrist"], {"mode": "blend", "weight": 0.25, "objects": ["bottle"]})
+            await beat.end()
+            await c.close()
+        self.run_async(body())
+
+
+class MarkersTargetModesNoPerceptionTest(ServerTest):
+    def setUp(self):
+        from test_robot_backend import scenario_with  # the bundled scenario without perception
+        self.scenario = scenario_with({})
+        self.args = ("--scenario", self.scenario)
+        super().setUp()
+
+    def tearDown(self):
+        super().tearDown()
+        os.unlink(self.scenario)
+
+    def test_not_supported(self):
+        async def body():
+            c = await self.operator()
+            e = await c.call({"type": "set_target_mode", "id": 1, "task": "right_wrist", "mode": "operator"})
+            self.assertEqual((e["type"], e.get("code")), ("error", "not_supported"), e)
+            self.assertEqual(json.loads(self.server.get("/api/model")[2])["target_modes"], {})
+            await c.close()
+        self.run_async(body())
+
+
 class MarkersLinkCameraTest(ServerTest):
     """A camera on the head: detections land at the right world pose whatever the head's pose."""
 

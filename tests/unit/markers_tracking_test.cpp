@@ -191,3 +191,30 @@ TEST(MarkersTracking, BlendIsValidated) {
   EXPECT_THROW(parseTrackerConfig(json{{"blend", -1}}, "t"), std::invalid_argument);
   EXPECT_DOUBLE_EQ(parseTrackerConfig(json{{"blend", 0.05}}, "t").blend, 0.05);
 }
+
+// "target_modes": who steers each task an object names (docs/markers.md, "Object or operator").
+TEST(MarkersTracking, TargetModesParsedWithClearErrors) {
+  const scenario::Scenario s = scenario::loadScenario(test::sourcePath("models/reemh/scenario.json"));
+  const json objects = {{{"name", "cup"}, {"tag", 1}, {"role", "gaze"}, {"gaze_task", "head_gaze"}},
+                        {{"name", "bottle"}, {"tag", 2}, {"role", "grasp"}, {"reach_task", "right_wrist"}},
+                        {{"name", "ball"}, {"tag", 0}, {"role", "obstacle"}, {"gaze_task", "ball_gaze"}}};
+  const PerceptionConfig c = parsePerceptionConfig(
+      {{"objects", objects}, {"target_modes", {{"head_gaze", "operator"}, {"right_wrist", {{"mode", "blend"}, {"weight", 0.25}}}}}},
+      s.model, ".");
+  ASSERT_EQ(c.target_modes.size(), 2u);
+  EXPECT_EQ(c.target_modes.at("head_gaze").mode, TargetMode::Operator);
+  EXPECT_EQ(c.target_modes.at("right_wrist").mode, TargetMode::Blend);
+  EXPECT_EQ(c.target_modes.at("right_wrist").weight, 0.25);
+  EXPECT_TRUE(parsePerceptionConfig({{"objects", objects}}, s.model, ".").target_modes.empty()) << "not listed: object";
+  auto error = [&](const json& modes) { return errorOf({{"objects", objects}, {"target_modes", modes}}, s.model); };
+  EXPECT_EQ(error({{"right_wrist", "robot"}}), "perception.target_modes.right_wrist: expected \"object\", \"operator\" or \"blend\"");
+  EXPECT_EQ(error({{"left_wrist", "operator"}}), "perception.target_modes.left_wrist: no gaze or grasp object of the map steers this task");
+  EXPECT_EQ(error({{"ball_gaze", "operator"}}), "perception.target_modes.ball_gaze: no gaze or grasp object of the map steers this task")
+      << "an obstacle steers nothing";
+  EXPECT_EQ(error({{"right_wrist", {{"mode", "object"}, {"weight", 0.5}}}}), "perception.target_modes.right_wrist.weight: only for mode \"blend\"");
+  EXPECT_EQ(error({{"right_wrist", {{"mode", "blend"}, {"weight", 1.5}}}}), "perception.target_modes.right_wrist.weight: must be in [0, 1]");
+  EXPECT_EQ(error({{"right_wrist", {{"mode", "blend"}, {"share", 0.5}}}}),
+            "perception.target_modes.right_wrist.share: unknown field (expected mode, weight)");
+  EXPECT_EQ(error({{"right_wrist", {{"weight", 0.5}}}}), "perception.target_modes.right_wrist.mode: missing");
+  EXPECT_EQ(error(json::array()), "perception.target_modes: expected {task: mode}");
+}

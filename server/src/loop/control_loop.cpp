@@ -283,7 +283,8 @@ void ControlLoop::rebuildModelDocument() {
            {"pairs", pairs},
            {"object_capacity", cm.objects().size()},
            {"stack", stackJson()},
-           {"skeleton", scenario::toJson(skeleton_.setup())}};
+           {"skeleton", scenario::toJson(skeleton_.setup())},
+           {"target_modes", targetModesJson()}};
   auto text = std::make_shared<const std::string>(doc.dump(-1, ' ', false, json::error_handler_t::replace));
   std::lock_guard lock(model_mutex_);
   model_doc_ = std::move(text);
@@ -448,8 +449,9 @@ void ControlLoop::lapse(const char* reason) {
   event({{"event", "watchdog"}, {"state", "lapsed"}, {"reason", reason}});
 }
 
-// Freeze the targets where they are: drop feed-forward velocities.
+// Freeze the targets where they are: drop feed-forward velocities (the operator's parts of blends too).
 void ControlLoop::holdTargets() {
+  for (TaskMode& tm : task_modes_) tm.operator_velocity.setZero();
   for (const auto& level : controller_->stack().levels())
     for (const auto& t : level)
       if (auto* f = dynamic_cast<tasks::FrameTask*>(t.get())) {
@@ -506,6 +508,10 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
           for (const auto& t : cmd.targets) {
             tasks::Task* task = stack.find(t.task);
             if (!task) fail("unknown_task", "no task '" + t.task + "'");
+            if (const TaskMode* tm = taskMode(t.task); tm && tm->mode == perception::TargetMode::Object && tm->steered_by >= 0)
+              fail("task_owned", "task '" + t.task + "' follows the tracked object '" +
+                                     perception_->objects[static_cast<std::size_t>(tm->steered_by)].name +
+                                     "' (mode \"object\"): set_target_mode \"operator\" or \"blend\" to steer it");
             const std::string kind = task->kind();
             if (!t.frame.is_null()) {
               if (!isFrameKind(kind)) fail("invalid_field", "targets." + t.task + ": a " + kind + " task takes no frame target");
@@ -536,6 +542,7 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
             for (auto it = undo.rbegin(); it != undo.rend(); ++it) scenario::updateTask(*it->first, it->second, c);
             throw;
           }
+          operatorTargets(cmd);
           renew(now);
           return {{"tasks", plan.size()}};
         } else if constexpr (std::is_same_v<T, pr::PushTask>) {
@@ -626,6 +633,15 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
           object_meta_.erase(cmd.name);
           event({{"event", "object_removed"}, {"object", cmd.name}, {"session", session}});
           return json::object();
+        } else if constexpr (std::is_same_v<T, pr::SetTargetMode>) {
+          if (!perception_) fail("not_supported", "the scenario has no perception: no task is steered by an object");
+          if (!taskMode(cmd.task)) {
+            std::string names;
+            for (const TaskMode& tm : task_modes_) names += (names.empty() ? "" : ", ") + tm.task;
+            fail("unknown_task", "no object of the perception map steers task '" + cmd.task + "' (those steered: " +
+                                     (names.empty() ? "none" : names) + ")");
+          }
+          return setTargetMode(cmd, session);
         } else if constexpr (std::is_same_v<T, pr::SkeletonFrame> || std::is_same_v<T, pr::SkeletonCalibrate> ||
                              std::is_same_v<T, pr::SkeletonConfig> || std::is_same_v<T, pr::SkeletonClear>) {
           try {
@@ -831,6 +847,11 @@ void ControlLoop::fillSnapshot(Snapshot& s, double jitter) {
   }
   s.cameras = cameras_;  // equal sizes and reserved strings: element-wise, no allocation
   s.tracked = tracked_;
+  for (std::size_t k = 0; k < s.target_modes.size() && k < task_modes_.size(); ++k) {
+    s.target_modes[k].mode = perception::targetModeName(task_modes_[k].mode);
+    s.target_modes[k].weight = task_modes_[k].weight;
+    s.target_modes[k].steered_by = task_modes_[k].steered_by;
+  }
 
   // Fixed-size copy; the source name fits the reserved capacity (at most 64 characters).
   s.skeleton = skeleton_.snap();

@@ -8,6 +8,7 @@
 #include "robot/measurement_check.hpp"
 #include "perception/marker_frame.hpp"
 #include "loop/skeleton_driver.hpp"
+#include "loop/target_modes.hpp"
 #include "protocol/command.hpp"
 #include "state/metrics.hpp"
 #include "state/snapshot.hpp"
@@ -26,6 +27,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -127,6 +129,14 @@ class ControlLoop {
   void applyMarkers(const MarkerFrame& frame, Clock::time_point now);
   void checkTracked(Clock::time_point now);
   void applyRole(std::size_t object);
+  // Object or operator (marker_objects.cpp): the mode of a task an object names (nullptr: none).
+  TaskMode* taskMode(std::string_view task);
+  // The target an object gives a task by its mode; false: the task is the operator's (write nothing).
+  bool objectTarget(std::size_t object, std::string_view task, const Eigen::Vector3d& current, Eigen::Vector3d& p,
+                    Eigen::Vector3d& v, bool live);
+  void operatorTargets(const protocol::SetTargets& cmd);  // set_targets applied: the blends' operator parts
+  nlohmann::json setTargetMode(const protocol::SetTargetMode& cmd, std::uint64_t session);
+  nlohmann::json targetModesJson() const;
   void lapse(const char* reason);
   void renew(Clock::time_point now);
   void holdTargets();
@@ -190,6 +200,7 @@ class ControlLoop {
   std::vector<perception::ObjectMotion> motion_;  // per object: what the controller is given
   std::vector<std::uint8_t> rejected_;            // per object: no free object slot (reported once)
   std::vector<std::string> became_stale_;
+  std::vector<TaskMode> task_modes_;
   double received_ = 0.0;  // arrival [Unix s] of the command being applied
   SkeletonDriver skeleton_;
 };

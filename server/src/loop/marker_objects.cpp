@@ -28,7 +28,35 @@ Eigen::Isometry3d pose(const Eigen::Vector3d& p, const Eigen::Quaterniond& q) {
   return X;
 }
 
+Eigen::Vector3d v3(const nlohmann::json& j) { return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()}; }
+
 }  // namespace
+
+std::vector<TaskMode> makeTaskModes(const pc::PerceptionConfig& config) {
+  std::vector<TaskMode> modes;
+  auto add = [&](const std::string& task, std::size_t object) {
+    if (task.empty()) return;
+    auto it = std::find_if(modes.begin(), modes.end(), [&](const TaskMode& m) { return m.task == task; });
+    if (it == modes.end()) {
+      TaskMode m;
+      m.task = task;
+      if (const auto c = config.target_modes.find(task); c != config.target_modes.end()) {
+        m.mode = c->second.mode;
+        m.weight = c->second.weight;
+      }
+      modes.push_back(std::move(m));
+      it = modes.end() - 1;
+    }
+    it->objects.push_back(object);
+  };
+  for (std::size_t i = 0; i < config.objects.size(); ++i) {
+    const pc::ObjectSpec& o = config.objects[i];
+    if (o.role == pc::Role::Obstacle) continue;
+    add(o.reach_task, i);
+    add(o.gaze_task, i);
+  }
+  return modes;
+}
 
 void ControlLoop::setPerception(const pc::PerceptionConfig* config) {
   perception_ = config && !config->empty() ? config : nullptr;
@@ -54,11 +82,16 @@ void ControlLoop::setPerception(const pc::PerceptionConfig* config) {
       ts.missing_task.reserve(64);
       tracked_.push_back(std::move(ts));
     }
+    task_modes_ = makeTaskModes(*perception_);
     became_stale_.reserve(perception_->objects.size());
     motion_.assign(perception_->objects.size(), pc::ObjectMotion{});
     rejected_.assign(perception_->objects.size(), 0);
   }
-  snapshots_.forEach([&](Snapshot& s) { s.cameras = cameras_; s.tracked = tracked_; });
+  if (!perception_) task_modes_.clear();
+  std::vector<TargetModeSnap> modes(task_modes_.size());
+  for (std::size_t k = 0; k < modes.size(); ++k) modes[k].task = task_modes_[k].task;
+  snapshots_.forEach([&](Snapshot& s) { s.cameras = cameras_; s.tracked = tracked_; s.target_modes = modes; });
+  rebuildModelDocument();  // its target_modes
 }
 
 void ControlLoop::applyMarkers(const MarkerFrame& f, Clock::time_point now) {
@@ -150,8 +183,9 @@ void ControlLoop::applyRole(std::size_t i) {
     }
     case pc::Role::Gaze: {
       auto* g = dynamic_cast<tasks::GazeTask*>(stack.find(spec.gaze_task));
-      if (g) g->setTarget(m.position);
-      else missing = spec.gaze_task;
+      Eigen::Vector3d p = m.position, v = Eigen::Vector3d::Zero();
+      if (!g) missing = spec.gaze_task;
+      else if (objectTarget(i, spec.gaze_task, g->target(), p, v, true)) g->setTarget(p);
       break;
     }
     case pc::Role::Grasp: {
@@ -162,12 +196,17 @@ void ControlLoop::applyRole(std::size_t i) {
         break;
       }
       auto* reach = dynamic_cast<tasks::FrameTask*>(stack.find(spec.reach_task));
-      if (reach && reach->mode() != tasks::FrameTask::Mode::Orientation) reach->setTargetPosition(m.position, m.velocity);
-      else missing = spec.reach_task;
+      Eigen::Vector3d p = m.position, v = m.velocity;
+      if (!reach || reach->mode() == tasks::FrameTask::Mode::Orientation) missing = spec.reach_task;
+      else if (objectTarget(i, spec.reach_task, reach->targetPosition(), p, v, true)) reach->setTargetPosition(p, v);
       if (!spec.gaze_task.empty()) {
         auto* g = dynamic_cast<tasks::GazeTask*>(stack.find(spec.gaze_task));
-        if (g) g->setTarget(m.position);
-        else if (missing.empty()) missing = spec.gaze_task;
+        p = m.position, v.setZero();
+        if (!g) {
+          if (missing.empty()) missing = spec.gaze_task;
+        } else if (objectTarget(i, spec.gaze_task, g->target(), p, v, true)) {
+          g->setTarget(p);
+        }
       }
       break;
     }
@@ -214,9 +253,12 @@ void ControlLoop::checkTracked(Clock::time_point now) {
         event({{"event", "object_removed"}, {"object", name}, {"source", "markers"}, {"reason", "stale"}, {"session", nullptr}});
       }
     } else if (spec.role == pc::Role::Grasp && !tr.suspended_by) {
-      // The reach target stays where the object was, without feed-forward.
+      // The reach target stays where the object was, without feed-forward (by the task's mode).
       if (auto* reach = dynamic_cast<tasks::FrameTask*>(controller_->stack().find(spec.reach_task)))
-        if (reach->mode() != tasks::FrameTask::Mode::Orientation) reach->setTargetPosition(m.position);
+        if (reach->mode() != tasks::FrameTask::Mode::Orientation) {
+          Eigen::Vector3d p = m.position, v = Eigen::Vector3d::Zero();
+          if (objectTarget(i, spec.reach_task, reach->targetPosition(), p, v, false)) reach->setTargetPosition(p, v);
+        }
     }
     event(e);
   }
@@ -224,6 +266,7 @@ void ControlLoop::checkTracked(Clock::time_point now) {
   // correction is blended in over tracking.blend: the collision task sees a continuous motion
   // that agrees with its velocity term (a jump of the obstacle towards the arm is a violation of
   // d_s the velocity damper cannot prevent), and the targets move smoothly.
+  for (TaskMode& tm : task_modes_) tm.steered_by = -1;
   for (std::size_t i = 0; i < perception_->objects.size(); ++i) {
     TrackedSnap& tr = tracked_[i];
     if (!tr.seen || tr.stale) continue;
@@ -234,6 +277,91 @@ void ControlLoop::checkTracked(Clock::time_point now) {
     tr.orientation = motion_[i].orientation;
     applyRole(i);
   }
+  // Who steers each task, when it changes: an object taking a task over is never silent.
+  for (TaskMode& tm : task_modes_) {
+    if (tm.steered_by == tm.reported) continue;
+    tm.reported = tm.steered_by;
+    event({{"event", "target_steering"}, {"task", tm.task}, {"mode", pc::targetModeName(tm.mode)},
+           {"object", tm.steered_by >= 0 ? json(perception_->objects[static_cast<std::size_t>(tm.steered_by)].name) : json(nullptr)}});
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Object or operator
+
+TaskMode* ControlLoop::taskMode(std::string_view task) {
+  for (TaskMode& tm : task_modes_)
+    if (tm.task == task) return &tm;
+  return nullptr;
+}
+
+bool ControlLoop::objectTarget(std::size_t object, std::string_view task, const Eigen::Vector3d& current, Eigen::Vector3d& p,
+                               Eigen::Vector3d& v, bool live) {
+  TaskMode* tm = taskMode(task);
+  if (!tm) return true;
+  if (tm->mode == pc::TargetMode::Operator) return false;
+  tm->last_object = static_cast<int>(object);
+  if (live) tm->steered_by = static_cast<int>(object);
+  if (tm->mode == pc::TargetMode::Blend) {
+    if (!tm->has_operator) {  // the blend starts from the task's target: no jump
+      tm->operator_position = current;
+      tm->operator_velocity.setZero();
+      tm->has_operator = true;
+    }
+    const Eigen::Vector3d p_object = p, v_object = v;
+    blendTarget(*tm, p_object, v_object, p, v);
+  }
+  return true;
+}
+
+void ControlLoop::operatorTargets(const protocol::SetTargets& cmd) {
+  for (const auto& t : cmd.targets) {
+    TaskMode* tm = taskMode(t.task);
+    if (!tm || tm->mode != pc::TargetMode::Blend) continue;
+    const json* p = !t.point.is_null() ? &t.point : (t.frame.is_object() && t.frame.contains("position") ? &t.frame["position"] : nullptr);
+    if (!p) continue;  // an orientation only: the blend's position part stays
+    tm->operator_position = v3(*p);
+    tm->operator_velocity = t.frame.is_object() && t.frame.contains("velocity") ? v3(t.frame["velocity"]) : Eigen::Vector3d::Zero();
+    tm->has_operator = true;
+    if (tm->last_object < 0) continue;  // no object seen yet: the operator's target stands as set
+    // Blend it now (a stale object's last position stays in the blend, without its velocity).
+    const auto o = static_cast<std::size_t>(tm->last_object);
+    Eigen::Vector3d target, velocity;
+    blendTarget(*tm, motion_[o].position, tracked_[o].stale ? Eigen::Vector3d::Zero() : motion_[o].velocity, target, velocity);
+    tasks::Task* task = controller_->stack().find(t.task);
+    if (auto* f = dynamic_cast<tasks::FrameTask*>(task)) f->setTargetPosition(target, velocity);
+    else if (auto* g = dynamic_cast<tasks::GazeTask*>(task)) g->setTarget(target);
+  }
+}
+
+json ControlLoop::setTargetMode(const protocol::SetTargetMode& cmd, std::uint64_t session) {
+  TaskMode* tm = taskMode(cmd.task);
+  const auto mode = pc::targetModeFromName(cmd.mode);  // checked by the parser
+  if (!tm || !mode) return nullptr;
+  if (*mode == pc::TargetMode::Blend && tm->mode != pc::TargetMode::Blend) tm->has_operator = false;
+  tm->mode = *mode;
+  if (cmd.weight) tm->weight = *cmd.weight;
+  model_dirty_ = true;
+  const json modes = targetModesJson();
+  json r{{"task", tm->task}, {"mode", pc::targetModeName(tm->mode)}, {"weight", modes[tm->task]["weight"]},
+         {"objects", modes[tm->task]["objects"]}};
+  json e = r;
+  e["event"] = "target_mode";
+  e["session"] = session;
+  event(e);
+  return r;
+}
+
+json ControlLoop::targetModesJson() const {
+  json modes = json::object();
+  for (const TaskMode& tm : task_modes_) {
+    json objects = json::array();
+    for (const std::size_t o : tm.objects) objects.push_back(perception_->objects[o].name);
+    modes[tm.task] = {{"mode", pc::targetModeName(tm.mode)},
+                      {"weight", tm.mode == pc::TargetMode::Blend ? json(tm.weight) : json(nullptr)},
+                      {"objects", objects}};
+  }
+  return modes;
 }
 
 }  // namespace capstack::server

@@ -83,6 +83,7 @@ const std::vector<CommandFields>& commandTable() {
       {"disable_pair", {"a", "b"}},
       {"set_object", {"name", "shape", "position", "orientation", "velocity", "ttl"}},
       {"remove_object", {"name"}},
+      {"set_target_mode", {"task", "mode", "weight"}},
       {"skeleton_frame", {"format", "source", "stamp", "points", "joints", "confidence"}},
       {"skeleton_calibrate", {"mode"}},
       {"skeleton_config", {"params"}},
@@ -324,6 +325,14 @@ Command parseBody(const std::string& type, const Json& m) {
     return o;
   }
   if (type == "remove_object") return RemoveObject{str(m, "name", true, 64)};
+  if (type == "set_target_mode") {
+    SetTargetMode t{str(m, "task", true), str(m, "mode", true, 16), optNum(m, "weight")};
+    if (t.mode != "object" && t.mode != "operator" && t.mode != "blend")
+      reject("invalid_field", "mode: expected \"object\", \"operator\" or \"blend\"");
+    if (t.weight && t.mode != "blend") reject("invalid_field", "weight: only for mode \"blend\"");
+    if (t.weight && !(*t.weight >= 0.0 && *t.weight <= 1.0)) reject("out_of_range", "weight: must be in [0, 1] (the object's share)");
+    return t;
+  }
   if (type == "skeleton_frame") return skeletonFrame(m);
   if (type == "skeleton_calibrate") {
     SkeletonCalibrate c{str(m, "mode", false, 16)};
@@ -418,7 +427,7 @@ bool needsOperator(const Command& c) {
 bool isRecorded(const Command& c) {
   return std::holds_alternative<SkeletonFrame>(c) || std::holds_alternative<SkeletonCalibrate>(c) ||
          std::holds_alternative<SetTargets>(c) || std::holds_alternative<SetObject>(c) ||
-         std::holds_alternative<RemoveObject>(c);
+         std::holds_alternative<RemoveObject>(c) || std::holds_alternative<SetTargetMode>(c);
 }
 
 }  // namespace capstack::server::protocol

@@ -84,6 +84,12 @@ struct SetObject {
 struct RemoveObject {
   std::string name;
 };
+// Who steers a task an object of the perception map names (docs/markers.md, "Object or operator").
+struct SetTargetMode {
+  std::string task;
+  std::string mode;              // "object", "operator" or "blend"
+  std::optional<double> weight;  // blend only, in [0, 1]; absent: the task's current weight
+};
 // One body-tracker frame (docs/protocol.md, skeleton_frame). The parser checks the structure;
 // the format's keypoint count and joint names are checked by the control loop (core retargeting).
 struct SkeletonFrame {
@@ -110,7 +116,7 @@ struct SetJointPositions {
 
 using Command = std::variant<Subscribe, Heartbeat, TakeOperator, ReleaseOperator, SetTargets, PushTask, PopTask,
                              InsertTask, RemoveTask, MoveTask, UpdateTask, UpdatePair, SetObject, RemoveObject,
-                             SkeletonFrame, SkeletonCalibrate, SkeletonConfig, SkeletonClear, EStop, ReleaseEStop, Reset,
+                             SetTargetMode, SkeletonFrame, SkeletonCalibrate, SkeletonConfig, SkeletonClear, EStop, ReleaseEStop, Reset,
                              SetJointPositions>;
 
 struct Message {

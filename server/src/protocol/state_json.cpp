@@ -3,6 +3,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 
 namespace capstack::server::protocol {
 namespace {
@@ -286,6 +287,21 @@ std::string stateFrame(const Snapshot& s, std::uint64_t seq, const std::vector<s
       w.close('}');
     }
     w.close(']');
+    w.key("target_modes");
+    w.open('{');
+    for (const auto& m : s.target_modes) {
+      w.key(m.task);
+      w.open('{');
+      w.key("mode"); w.string(m.mode);
+      w.key("weight");
+      if (std::strcmp(m.mode, "blend") == 0) w.number(m.weight);
+      else w.raw("null");
+      w.key("steered_by");
+      if (m.steered_by >= 0 && static_cast<std::size_t>(m.steered_by) < s.tracked.size()) w.string(s.tracked[static_cast<std::size_t>(m.steered_by)].name);
+      else w.raw("null");
+      w.close('}');
+    }
+    w.close('}');
     w.close('}');
   }
   w.key("targets");

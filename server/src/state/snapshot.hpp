@@ -73,6 +73,14 @@ struct TrackedSnap {
   const char* suspended_by = nullptr;  // "skeleton": a grasp target waits while the skeleton stream owns the arms
 };
 
+// Object or operator (docs/markers.md): the mode of each task an object of the map steers.
+struct TargetModeSnap {
+  std::string task;
+  const char* mode = "object";  // perception::targetModeName
+  double weight = 0.5;          // blend: the object's share
+  int steered_by = -1;          // index in `tracked` of the object writing the task this tick; -1: none
+};
+
 struct TaskSnap {
   enum class Target : std::uint8_t { None, Position, Orientation, Pose, Gaze, MultiPoint };
   std::string name;
@@ -151,6 +159,7 @@ struct Snapshot {
   std::vector<TaskSnap> tasks;
   std::vector<CameraSnap> cameras;   // empty: the scenario has no perception
   std::vector<TrackedSnap> tracked;  // one per object of the object map
+  std::vector<TargetModeSnap> target_modes;  // one per task a gaze or grasp object steers
   SkeletonSnap skeleton;
 };
 

@@ -17,6 +17,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace capstack::perception {
@@ -27,6 +28,18 @@ enum class Role {
   Grasp,     // a position task (the wrist) reaches for it, a gaze task (the hand) turns to it
 };
 const char* roleName(Role r);
+
+// Who steers a task that an object of the map names (docs/markers.md, "Object or operator"):
+// Object — the tracked object, and a set_targets on the task is refused while it does; Operator —
+// only the operator's set_targets (the object is tracked and reported, never written); Blend —
+// (1 − weight) · the operator's last target + weight · the object's position.
+enum class TargetMode { Object, Operator, Blend };
+const char* targetModeName(TargetMode m);
+std::optional<TargetMode> targetModeFromName(std::string_view name);  // "object", "operator", "blend"
+struct TargetModeSpec {
+  TargetMode mode = TargetMode::Object;
+  double weight = 0.5;  // Blend: the object's share in [0, 1]
+};
 
 struct ObjectSpec {
   int tag = -1;
@@ -45,6 +58,8 @@ struct PerceptionConfig {
   std::map<int, double> tag_sizes;
   std::vector<ObjectSpec> objects;
   TrackerConfig tracking;
+  // Per task named by a gaze or grasp object ("target_modes"); a task not listed: Object.
+  std::map<std::string, TargetModeSpec> target_modes;
   PoseOptions pose;
   double max_reprojection_error = 3.0;  // [px] detections fitting worse are ignored
   bool ignore_unknown_tags = false;     // true: tags not in the object map are not reported
