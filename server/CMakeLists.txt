@@ -23,6 +23,7 @@ add_executable(capstack-server
   src/config/options.cpp
   src/loop/control_loop.cpp
   src/loop/skeleton_driver.cpp
+  src/loop/grippers.cpp
   src/record/recorder.cpp
   src/state/metrics.cpp
   src/protocol/state_json.cpp

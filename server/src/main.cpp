@@ -133,6 +133,10 @@ int main(int argc, char** argv) {
     const std::string backend_name = options.backend.empty() ? backend.backend : options.backend;
     std::unique_ptr<Robot> robot = makeRobot(backend_name, backend, *controller, 1.0 / options.rate);
     lo.measurement = backend.limits;
+    lo.grippers = loadGripperSetup(scenario);
+    for (const auto& g : lo.grippers)
+      std::printf("  gripper of '%s': %zu joint%s through posture task '%s'\n", g.hand.c_str(), g.joints.size(),
+                  g.joints.size() == 1 ? "" : "s", g.posture.c_str());
     if (!options.write_mjcf.empty()) {
       const auto* mj = dynamic_cast<const MujocoRobot*>(robot.get());
       if (mj == nullptr) throw std::invalid_argument("--write-mjcf: needs the mujoco backend (--backend mujoco)");

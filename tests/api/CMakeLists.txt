@@ -36,5 +36,7 @@ capstack_api_tests(SCRIPT test_motion_quality.py PREFIX Motion TIMEOUT 240
   GROUPS Geometry TorsoHold BoxDrive BoxNormalDrive SphereDrive CapsuleDrive)
 # HTTPS/WSS with a self-signed and with given certificates (docs/server.md, "HTTPS").
 capstack_api_tests(SCRIPT test_tls.py PREFIX Tls TIMEOUT 120 GROUPS SelfSigned Files)
+# The gripper command: joints through the posture task, or an event (docs/protocol.md, gripper).
+capstack_api_tests(SCRIPT test_gripper.py PREFIX Gripper GROUPS Joints Event)
 # Robot backends: the MuJoCo physics behind the server, closed-loop state and robot faults.
 capstack_api_tests(SCRIPT test_robot_backend.py PREFIX Robot GROUPS Mujoco MujocoFault)

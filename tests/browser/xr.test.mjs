@@ -191,6 +191,57 @@ test('tracking loss holds the target; pinch of a tracked hand is a clutch too', 
   await page.evaluate(() => { window.xrDevice.primaryInputMode = 'controller'; });
 });
 
+test('the trigger is the gripper command: sent on change, rate-limited; an event with the bundled robot', async () => {
+  // A second client of the page watches the server's gripper events (the bundled robot has no
+  // gripper joints: the command is broadcast for a driver or client to act on).
+  await page.evaluate(() => new Promise((resolve, reject) => {
+    window.gripperEvents = [];
+    const ws = new WebSocket(`wss://${location.host}/ws`);
+    ws.onmessage = (e) => {
+      const m = JSON.parse(e.data);
+      if (m.type === 'hello') { ws.send(JSON.stringify({ type: 'subscribe', state: false })); resolve(); }
+      if (m.type === 'event' && m.event === 'gripper') window.gripperEvents.push(m);
+    };
+    ws.onerror = () => reject(new Error('the watcher could not connect'));
+    window.gripperWatcher = ws;
+  }));
+  const events = () => page.evaluate(() => window.gripperEvents);
+  const sent = async (side) => (await xr()).hands[side].gripperCommands;
+  assert.equal(await sent('right'), 0, 'no gripper command before the trigger moved (the value at rest is the baseline)');
+  const P = [0.3, 1.2, -0.4];
+  await setController('right', P, { trigger: 0.6 });
+  await until(async () => (await events()).length === 1, 'the gripper event of the pulled trigger');
+  let e = (await events())[0];
+  assert.deepEqual([e.task, e.value, e.joints], [TASK, 0.6, {}]);
+  await sleep(300);
+  assert.equal((await events()).length, 1, 'a held trigger sends nothing more');
+  assert.equal(await sent('right'), 1);
+
+  // A fast sweep to fully pulled: at most one command per 50 ms, and the last value goes out.
+  const t0 = Date.now();
+  for (let k = 1; k <= 20; k++) {
+    await setController('right', P, { trigger: 0.6 + 0.02 * k });
+    await sleep(10);
+  }
+  await until(async () => (await events()).at(-1).value === 1, 'the fully pulled trigger sent');
+  const sweepMs = Date.now() - t0, commands = (await sent('right')) - 1;
+  assert.ok(commands >= 2 && commands <= Math.ceil(sweepMs / 50) + 1, `${commands} commands in ${sweepMs} ms`);
+  assert.equal((await events()).length, commands + 1, 'one event per command');
+
+  // Both triggers fully pulled (both hands closing) is no e-stop.
+  await setController('left', [-0.3, 1.2, -0.4], { trigger: 1 });
+  await until(async () => (await events()).some((x) => x.task === 'left_wrist' && x.value === 1), 'the left gripper event');
+  await sleep(300);
+  assert.equal((await state()).estop, false, 'both triggers pulled: grippers, not the e-stop');
+  await setController('left', [-0.3, 1.2, -0.4], { trigger: 0 });
+  await setController('right', P, { trigger: 0 });
+  await until(async () => {
+    const ev = await events(), last = (task) => ev.filter((x) => x.task === task).at(-1).value;
+    return last(TASK) === 0 && last('left_wrist') === 0;
+  }, 'both grippers opened');
+  await page.evaluate(() => window.gripperWatcher.close());
+});
+
 test('the head drives the gaze task (thumbstick toggle); blur drops the head gaze and every clutch', async () => {
   const gaze = async () => (await state()).targets.look.point;
   const click = async () => {
@@ -257,13 +308,14 @@ test('latency: controller pose change → state frame with the moved target', as
   await until(async () => !(await xr()).hands.right.engaged, 'the clutch released');
 });
 
-test('haptics rise near the pair limit; both triggers engage the e-stop within a stream frame', async () => {
+test('haptics rise near the pair limit; A + X engage the e-stop within a stream frame', async () => {
   // Spy on the right controller's actuator, then drive the right hand towards the left one.
   await until(() => page.evaluate(() => !!window.capstack.xrActuator('right')), 'the right controller back in the session');
   await page.evaluate(() => {
     window.pulses = [];
     const act = window.capstack.xrActuator('right');
-    act.pulse = (v, ms) => { window.pulses.push(v); return Promise.resolve(true); };
+    // Each pulse with the pairs of the state frame it was computed from (the page's latest).
+    act.pulse = (v, ms) => { window.pulses.push({ v, ms, pairs: window.capstack.lastState().pairs }); return Promise.resolve(true); };
   });
   const s = await state();
   const right = s.targets[TASK].position, left = s.targets.left_wrist.position;
@@ -278,11 +330,23 @@ test('haptics rise near the pair limit; both triggers engage the e-stop within a
   }
   await until(() => page.evaluate(() => window.pulses.length > 0), 'a haptic pulse as the arms near each other', 8000);
   const pulses = await page.evaluate(() => window.pulses);
-  assert.ok(pulses.every((v) => v > 0 && v <= 1), `pulse strengths in (0, 1]: ${pulses}`);
+  // Each pulse: a pair with a right-arm capsule inside its d_i, the strength rising linearly from
+  // 0 at d_i to 1 at d_s for the nearest such pair.
+  const pairs = new Map((await page.evaluate(() => fetch('/api/model').then((r) => r.json()))).pairs.map((p) => [p.index, p]));
+  for (const { v, ms, pairs: sp } of pulses) {
+    let want = 0;
+    for (const x of sp) {
+      const p = pairs.get(x.i);
+      if (!p || !(`${p.a}`.includes('right') || `${p.b ?? ''}`.includes('right'))) continue;
+      want = Math.max(want, Math.min(1, (p.d_i - x.d) / (p.d_i - p.d_s)));
+    }
+    assert.ok(want > 0, 'a pulse only while a right-arm pair is inside its d_i');
+    assert.ok(Math.abs(v - want) < 1e-9 && v <= 1 && ms > 0, `pulse ${v}, expected ${want}`);
+  }
   const dmin = Math.min(...(await state()).pairs.map((p) => p.d));
   assert.ok(dmin < 0.2, `a pair is near: ${dmin}`);
 
-  // E-stop: both triggers pulled; the state stream reports it within about one frame.
+  // E-stop: A and X pressed together; the state stream reports it within about one frame.
   await setController('right', add(P, D), { squeeze: 0 });
   // The page's WebSocket is spied on from the moment the estop command leaves: the server's
   // estop event says at which control time it was applied, and the first state frame with estop
@@ -307,8 +371,8 @@ test('haptics rise near the pair limit; both triggers engage the e-stop within a
       }
       return send.call(this, data);
     };
-    window.xrDevice.controllers.left.updateButtonValue('trigger', 1);
-    window.xrDevice.controllers.right.updateButtonValue('trigger', 1);
+    window.xrDevice.controllers.left.updateButtonValue('x-button', 1);
+    window.xrDevice.controllers.right.updateButtonValue('a-button', 1);
     setTimeout(() => reject(new Error('no estop in the state within 5 s')), 5000);
   }));
   console.log(`XR e-stop: gesture → command sent ${r.gestureMs.toFixed(1)} ms; applied → state frame with estop ` +
@@ -317,6 +381,77 @@ test('haptics rise near the pair limit; both triggers engage the e-stop within a
   assert.ok(r.appliedToFrameMs <= streamPeriodMs + 4, // + two ticks at 500 Hz
     `estop in the state within one stream frame of being applied: ${r.appliedToFrameMs} ms`);
   assert.ok((await state()).estop);
-  await page.evaluate(() => { for (const s of ['left', 'right']) window.xrDevice.controllers[s].updateButtonValue('trigger', 0); });
+  await page.evaluate(() => { window.xrDevice.controllers.left.updateButtonValue('x-button', 0); window.xrDevice.controllers.right.updateButtonValue('a-button', 0); });
+});
+
+// Quaternions {x, y, z, w} as arrays.
+const qmul = (a, b) => [a[3] * b[0] + a[0] * b[3] + a[1] * b[2] - a[2] * b[1], a[3] * b[1] - a[0] * b[2] + a[1] * b[3] + a[2] * b[0],
+  a[3] * b[2] + a[0] * b[1] - a[1] * b[0] + a[2] * b[3], a[3] * b[3] - a[0] * b[0] - a[1] * b[1] - a[2] * b[2]];
+const qinv = (q) => [-q[0], -q[1], -q[2], q[3]];
+const axisAngle = (axis, angle) => {
+  const n = Math.hypot(...axis), s = Math.sin(angle / 2) / n;
+  return [axis[0] * s, axis[1] * s, axis[2] * s, Math.cos(angle / 2)];
+};
+const qangle = (a, b) => 2 * Math.acos(Math.min(1, Math.abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3])));
+
+test('a pose task: rotating the controller with the grip held rotates the hand target by the same relative rotation', async () => {
+  // The e-stop is released on the desktop page, its Release button (never from the headset).
+  await page.evaluate(() => document.getElementById('btn-release').click());
+  await until(async () => !(await state()).estop, 'the e-stop released from the desktop page');
+  // The right wrist's position task replaced by a pose task at its level, by a client of its own
+  // while the page gives the role back.
+  const model = await page.evaluate(() => fetch('/api/model').then((r) => r.json()));
+  const level = model.stack.findIndex((l) => l.some((t) => t.name === TASK));
+  await page.evaluate(() => document.getElementById('btn-operator').click());
+  await until(async () => (await state()).operator == null, 'the role given back');
+  const version = await page.evaluate(() => window.capstack.modelVersion());
+  await page.evaluate((level) => new Promise((resolve, reject) => {
+    const ws = new WebSocket(`wss://${location.host}/ws`);
+    const cmds = [{ type: 'take_operator' }, { type: 'remove_task', name: 'right_wrist' },
+      { type: 'insert_task', level, task: { name: 'right_wrist', type: 'pose', link: 'arm_right_tool_link', gain: 10, damping: 0.05 } },
+      { type: 'release_operator' }];
+    let k = 0;
+    const next = () => ws.send(JSON.stringify({ id: k + 1, ...cmds[k] }));
+    ws.onopen = next;
+    ws.onmessage = (e) => {
+      const m = JSON.parse(e.data);
+      if (m.type === 'error') reject(new Error(JSON.stringify(m)));
+      if (m.type === 'ack' && m.id === k + 1) { if (++k === cmds.length) { ws.close(); resolve(); } else next(); }
+    };
+  }), level);
+  await until(async () => (await page.evaluate(() => window.capstack.modelVersion())) > version && (await state()).targets[TASK].orientation,
+    'the pose task in the page');
+  await page.evaluate(() => document.getElementById('btn-operator').click());
+  await until(async () => (await page.evaluate(() => window.capstack.role())) === 'operator', 'the operator role again');
+
+  const P = [0.3, 1.2, -0.4], q0 = axisAngle([0.2, 1, 0.1], 0.3);
+  const setPose = (q, buttons) => page.evaluate(({ P, q, buttons }) => {
+    const c = window.xrDevice.controllers.right;
+    c.position.set(P[0], P[1], P[2]);
+    c.quaternion.set(q[0], q[1], q[2], q[3]);
+    for (const [id, v] of Object.entries(buttons)) c.updateButtonValue(id, v);
+  }, { P, q, buttons });
+  await setPose(q0, {});
+  await sleep(100);
+  await setPose(q0, { squeeze: 1 });
+  await until(async () => (await xr()).hands.right.engaged, 'the clutch engaged');
+  await sleep(200);
+  const o0 = (await state()).targets[TASK].orientation;
+  // A rotation of the controller in the reference space (applied on the left: about fixed axes).
+  const axis = [0.3, 0.8, 0.5], angle = 0.4;
+  await setPose(qmul(axisAngle(axis, angle), q0), {});
+  // The same rotation about the same axis expressed in the robot's axes (xrPlace=front), applied
+  // to the held orientation; the motion scale does not scale rotations.
+  const want = qmul(axisAngle(toRobot(axis).map((v) => v / MOTION), angle), o0);
+  let o1;
+  await until(async () => { o1 = (await state()).targets[TASK].orientation; return qangle(o1, want) < 1e-3; },
+    `the target rotated by the controller's rotation: ${o1} vs ${want}`, 5000);
+  assert.ok(Math.abs(qangle(o1, o0) - angle) < 1e-3, `the relative rotation ${qangle(o1, o0)} rad, not ${angle}`);
+  // Release: the orientation holds while the controller turns on.
+  await setPose(qmul(axisAngle(axis, angle), q0), { squeeze: 0 });
+  await until(async () => !(await xr()).hands.right.engaged, 'the clutch released');
+  await setPose(q0, {});
+  await sleep(300);
+  assert.ok(qangle((await state()).targets[TASK].orientation, o1) < 1e-3, 'the orientation holds after the release');
   assert.deepEqual(errors, [], 'no console errors');
 });

@@ -350,6 +350,12 @@ class App {
       .finally(() => this.inFlight--);
   }
 
+  /** A hand's gripper command from the headset (web/src/xr.js): 0 open … 1 closed. */
+  sendGripper(task, value) {
+    this.conn.send('gripper', { task, value })
+      .catch((e) => { if (e.code !== 'disconnected') this.toast(`gripper: ${e.message}`); });
+  }
+
   sendTarget(h, now, final) {
     const p = h.anchor.position;
     const pos = [round(p.x), round(p.y), round(p.z)];

@@ -7,11 +7,17 @@
 // release the target holds; a new grip starts from the held target, so nothing jumps. Lost
 // tracking (no pose, or an emulated position), the session ending or the page hidden drop every
 // clutch (it stays open until the grip is opened and closed again): the targets hold and, with
-// nothing engaged, the lease is not renewed, so the robot holds too. Both triggers pulled together engage the e-stop (released on the desktop page only).
+// nothing engaged, the lease is not renewed, so the robot holds too. A and X pressed together
+// (one face button on each controller) engage the e-stop (released on the desktop page only). The
+// analog trigger is that hand's gripper command (0 open … 1 closed; the server drives the
+// scenario's gripper joints or broadcasts it as an event).
 import * as THREE from 'three';
 
 const SEND_PERIOD = 40; // ms between set_targets of one hand (25 Hz, as the desktop gizmos)
 const HAPTIC_PERIOD = 100; // ms between haptic pulses of one controller
+const GRIPPER_PERIOD = 50; // ms between gripper commands of one hand (20 Hz), only when the value changed
+const GRIPPER_STEP = 0.01; // the trigger value is sent rounded to this step (1/GRIPPER_STEP an integer)
+const ESTOP_BUTTON = 4; // xr-standard: the primary face button (A on the right controller, X on the left)
 const PINCH_ON = 0.015, PINCH_OFF = 0.03; // thumb-tip ↔ index-tip distance [m] (hysteresis)
 const SIDES = ['left', 'right'];
 
@@ -57,7 +63,8 @@ export class XrTeleop {
 
   freshHand(side) {
     return { side, engaged: false, tracked: false, p0: new THREE.Vector3(), q0: new THREE.Quaternion(), t0: null, target: null,
-      lastSend: 0, lastPulse: 0, pinched: false, blocked: false, task: null, input: null, triggers: 0 };
+      lastSend: 0, lastPulse: 0, pinched: false, blocked: false, task: null, input: null,
+      gripper: null, gripperSent: 0, gripperCommands: 0 };
   }
 
   async probe() {
@@ -112,7 +119,7 @@ export class XrTeleop {
     await view.renderer.xr.setSession(session);
     view.renderer.setAnimationLoop(this.onFrame);
     if (this.button) this.button.textContent = 'Exit VR';
-    this.app.logEvent('immersive session started (grip or pinch = clutch, both triggers = e-stop)');
+    this.app.logEvent('immersive session started (grip or pinch = clutch, trigger = gripper, A + X = e-stop)');
   }
 
   onEnd() {
@@ -123,6 +130,7 @@ export class XrTeleop {
     view.scene.remove(this.rig);
     this.session = null;
     this.estopSent = false;
+    for (const h of Object.values(this.hands)) h.gripper = null;
     if (this.button) this.button.textContent = 'Enter VR';
     view.resize?.();
     view.invalidate();
@@ -161,7 +169,7 @@ export class XrTeleop {
   input(frame, now) {
     const ref = this.app.view.renderer.xr.getReferenceSpace();
     const seen = new Set();
-    let triggers = 0, stick = false;
+    let estopButtons = 0, stick = false;
     this.sources = frame.session.inputSources.length;
     for (const src of frame.session.inputSources) {
       const side = src.handedness;
@@ -185,18 +193,19 @@ export class XrTeleop {
         pose = space && frame.getPose(space, ref);
         const b = src.gamepad?.buttons;
         grip = !!(b && b[1] && b[1].value > 0.5);
-        if (b && b[0] && b[0].value > 0.9) triggers++;
+        if (b && b[ESTOP_BUTTON] && b[ESTOP_BUTTON].pressed) estopButtons++;
         if (b && b[3] && b[3].pressed) stick = true;
       }
       this.drive(h, pose, grip, now);
+      if (!src.hand && src.gamepad?.buttons?.[0]) this.gripper(h, src.gamepad.buttons[0].value, now);
     }
     for (const side of SIDES) if (!seen.has(side)) this.drive(this.hands[side], null, false, now);
-    // Both triggers together: the e-stop (once per pull).
-    if (triggers === 2 && !this.estopSent) {
+    // A and X together: the e-stop (once per press).
+    if (estopButtons === 2 && !this.estopSent) {
       this.estopSent = true;
       this.dropAll('e-stop');
       this.app.estop();
-    } else if (triggers < 2) this.estopSent = false;
+    } else if (estopButtons < 2) this.estopSent = false;
     // A thumbstick press toggles the head gaze.
     if (stick && !this.stickDown) {
       this.gaze = !this.gaze;
@@ -259,6 +268,24 @@ export class XrTeleop {
     this.haptics(h, now);
   }
 
+  /** The trigger's analog value as that hand's gripper command: sent when it changed (rounded to
+   *  GRIPPER_STEP), at most every GRIPPER_PERIOD, while the controller is tracked, the page is
+   *  the operator and no e-stop holds; the last value always goes out once the period allows. */
+  gripper(h, raw, now) {
+    const app = this.app;
+    if (!h.tracked || document.hidden || !app.isOperator() || app.state?.estop) return;
+    const value = Math.min(1, Math.max(0, Math.round(raw / GRIPPER_STEP) / Math.round(1 / GRIPPER_STEP)));
+    // The first value seen is the baseline, not a command: entering VR never opens a closed gripper.
+    if (h.gripper == null) h.gripper = value;
+    if (value === h.gripper || now - h.gripperSent < GRIPPER_PERIOD) return;
+    const task = this.taskFor(h.side)?.task;
+    if (!task) return;
+    h.gripper = value;
+    h.gripperSent = now;
+    h.gripperCommands++;
+    app.sendGripper(task, value);
+  }
+
   /** With the head gaze on: the gaze task's point 2 m (in the headset's metres) ahead of the
    *  head, in the robot's world, sent at the hands' rate; nothing without a tracked head pose. */
   headGaze(frame, ref, now) {
@@ -302,7 +329,8 @@ export class XrTeleop {
       grips: (this.grips || []).filter((g) => g.grip.visible).map((g) => g.grip.userData.side), options: { ...this.options },
       hands: Object.fromEntries(SIDES.map((s) => {
         const h = this.hands[s];
-        return [s, { engaged: h.engaged, tracked: h.tracked, task: h.task, target: h.target && [...h.target] }];
+        return [s, { engaged: h.engaged, tracked: h.tracked, task: h.task, target: h.target && [...h.target], gripper: h.gripper,
+          gripperCommands: h.gripperCommands }];
       })),
     };
   }

@@ -7,6 +7,7 @@
 #include "capstack/tasks/collision_avoidance_task.hpp"
 #include "capstack/tasks/frame_task.hpp"
 #include "capstack/tasks/gaze_task.hpp"
+#include "capstack/tasks/joint_tasks.hpp"
 #include "capstack/tasks/multi_point_task.hpp"
 #include "loop/run_queue_wait.hpp"
 #include "loop/thread_affinity.hpp"
@@ -701,6 +702,25 @@ json ControlLoop::execute(std::uint64_t session, const protocol::Command& comman
               if (auto* f = dynamic_cast<tasks::FrameTask*>(t.get())) f->holdCurrent(c.kinematics());
           event({{"event", "joint_positions_set"}, {"session", session}});
           return json::object();
+        } else if constexpr (std::is_same_v<T, pr::Gripper>) {
+          // The scenario's gripper joints of this hand go to their posture reference; the event
+          // tells every client (and a driver of a gripper outside the model) either way.
+          json joints = json::object();
+          if (const Gripper* g = findGripper(options_.grippers, cmd.task)) {
+            auto* posture = dynamic_cast<tasks::PostureTask*>(stack.find(g->posture));
+            if (!posture) fail("unknown_task", "the gripper of '" + cmd.task + "' drives posture task '" + g->posture + "', not in the stack");
+            Eigen::VectorXd ref = posture->reference();
+            for (const auto& j : g->joints) {
+              ref[j.q_index] = g->position(j, cmd.value);
+              joints[j.name] = ref[j.q_index];
+            }
+            posture->setReference(ref);
+          } else if (!stack.find(cmd.task)) {
+            fail("unknown_task", "no task '" + cmd.task + "' (and no gripper of that name in the scenario)");
+          }
+          renew(now);
+          event({{"event", "gripper"}, {"task", cmd.task}, {"value", cmd.value}, {"joints", joints}, {"session", session}});
+          return {{"task", cmd.task}, {"value", cmd.value}, {"joints", joints}};
         }
       },
       command);

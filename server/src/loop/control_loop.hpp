@@ -4,6 +4,7 @@
 // Other threads only use submit(), sessionClosed(), the snapshot buffer, takeOutbox() and the
 // published documents.
 
+#include "loop/grippers.hpp"
 #include "loop/robot.hpp"
 #include "robot/measurement_check.hpp"
 #include "perception/marker_frame.hpp"
@@ -61,6 +62,7 @@ struct LoopOptions {
   std::string token;
   Recorder* recorder = nullptr;  // --record: accepted input-stream commands go here
   MeasurementLimits measurement;  // a measuring backend's bounds (robot.tracking_limit, ...)
+  GripperSetup grippers;          // the scenario's grippers section (the gripper command)
 };
 
 class ControlLoop {

@@ -91,6 +91,7 @@ const std::vector<CommandFields>& commandTable() {
       {"release_estop", {}},
       {"reset", {}},
       {"set_joint_positions", {"positions"}},
+      {"gripper", {"task", "value"}},
   };
   return table;
 }
@@ -342,6 +343,14 @@ Command parseBody(const std::string& type, const Json& m) {
       reject("invalid_field", "positions: expected an array of joint values or {joint: value}");
     for (const auto& [k, v] : p->items()) num(v, "positions." + k);
     return SetJointPositions{*p};
+  }
+  if (type == "gripper") {
+    Gripper g{str(m, "task", true), 0.0};
+    const Json* v = field(m, "value");
+    if (!v) reject("invalid_field", "value: missing (0 open … 1 closed)");
+    g.value = num(*v, "value");
+    if (g.value < 0.0 || g.value > 1.0) reject("out_of_range", "value: must be in [0, 1] (0 open, 1 closed)");
+    return g;
   }
   reject("unknown_type", "unknown command type '" + type + "'");
 }

@@ -107,11 +107,17 @@ struct Reset {};
 struct SetJointPositions {
   Json positions;  // [q0, ..., q(n-1)] or {joint: value}
 };
+// A hand's gripper: 0 open … 1 closed (docs/protocol.md, gripper). The scenario's grippers section
+// maps the hand task to joints; without one the command is an event for a driver or client.
+struct Gripper {
+  std::string task;
+  double value = 0.0;
+};
 
 using Command = std::variant<Subscribe, Heartbeat, TakeOperator, ReleaseOperator, SetTargets, PushTask, PopTask,
                              InsertTask, RemoveTask, MoveTask, UpdateTask, UpdatePair, SetObject, RemoveObject,
                              SkeletonFrame, SkeletonCalibrate, SkeletonConfig, SkeletonClear, EStop, ReleaseEStop, Reset,
-                             SetJointPositions>;
+                             SetJointPositions, Gripper>;
 
 struct Message {
   Json id;           // the client's id (string or integer), null when absent
