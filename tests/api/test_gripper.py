@@ -99,6 +99,7 @@ class GripperJointsTest(ServerTest):
             self.assertLess(sum((a - b) ** 2 for a, b in zip(wrist["current"], wrist["position"])) ** 0.5, 0.01,
                             "the hand stays at its target while the finger closes")
             self.assertEqual((await op.call({"type": "gripper", "id": "g2", "task": "right_wrist", "value": 0}))["type"], "ack")
+            self.assertEqual((await watcher.event("gripper"))["joints"], {FINGER: 0.0})
             await self.finger_reaches(op, index, 0.0)
             # A hand without gripper joints in the scenario: an event only, nothing moves.
             a = await op.call({"type": "gripper", "id": "g3", "task": "left_wrist", "value": 1})

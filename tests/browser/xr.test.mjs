@@ -83,6 +83,13 @@ const near = (a, b, tol) => a.every((v, k) => Math.abs(v - b[k]) <= tol);
 const add = (a, b) => a.map((v, k) => v + b[k]);
 const sub = (a, b) => a.map((v, k) => v - b[k]);
 
+/** The target once two reads 200 ms apart agree (set_targets in flight have landed). */
+async function stableTarget() {
+  let a = await target(), b;
+  await until(async () => { await sleep(200); b = await target(); const same = near(a, b, 1e-5); a = b; return same; }, 'a steady target', 10000);
+  return b;
+}
+
 async function targetSettles(expected, what, tol = 0.001) {
   let last;
   await until(async () => near(last = await target(), expected, tol), `${what}: expected ${expected}, last ${last}`, 5000);
@@ -148,11 +155,14 @@ test('Enter VR: an immersive session renders the scene; the clutch drives the ha
 test('tracking loss holds the target; pinch of a tracked hand is a clutch too', async () => {
   // Tracking lost while the grip is held — the pose only estimated (emulatedPosition), then no
   // controller at all — the clutch opens and the target holds although the controller moves.
+  // (The previous test left the grip closed: opened at the new pose first, so that moving there
+  // does not move the target.)
   const P = [0.3, 1.2, -0.4];
+  await setController('right', P, { squeeze: 0 });
+  await until(async () => !(await xr()).hands.right.engaged, 'the clutch open');
   await setController('right', P, { squeeze: 1 });
   await until(async () => (await xr()).hands.right.engaged, 'the clutch engaged');
-  await sleep(150);
-  const held = await target();
+  const held = await stableTarget();
   await page.evaluate(() => window.setTracked('right', false));
   await until(async () => !(await xr()).hands.right.engaged, 'the clutch released on an emulated position');
   await setController('right', add(P, [0.1, 0.1, 0.1]));
