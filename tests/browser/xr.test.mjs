@@ -90,6 +90,16 @@ async function stableTarget() {
   return b;
 }
 
+/** The headset's eye buffers as the emulated Quest 3 renders them, into docs/images (docs/xr.md).
+ *  (iwer shows the session's canvas over the page: the largest canvas there.) */
+async function screenshot(name) {
+  const clip = await page.evaluate(() => {
+    const r = [...document.querySelectorAll('canvas')].map((c) => c.getBoundingClientRect()).sort((a, b) => b.width * b.height - a.width * a.height)[0];
+    return { x: r.x, y: r.y, width: r.width, height: r.height };
+  });
+  await page.screenshot({ path: path.join(root, 'docs/images', name), clip });
+}
+
 async function targetSettles(expected, what, tol = 0.001) {
   let last;
   await until(async () => near(last = await target(), expected, tol), `${what}: expected ${expected}, last ${last}`, 5000);
@@ -143,13 +153,7 @@ test('Enter VR: an immersive session renders the scene; the clutch drives the ha
   await setController('right', add(P1, D2));
   await targetSettles(add(t1, toRobot(D2)), 'target after the motion from the new pose');
 
-  // The headset's eye buffers as the emulated Quest 3 renders them (docs/xr.md).
-  // (iwer shows the session's canvas over the page: the largest canvas there.)
-  const clip = await page.evaluate(() => {
-    const r = [...document.querySelectorAll('canvas')].map((c) => c.getBoundingClientRect()).sort((a, b) => b.width * b.height - a.width * a.height)[0];
-    return { x: r.x, y: r.y, width: r.width, height: r.height };
-  });
-  await page.screenshot({ path: path.join(root, 'docs/images/xr-immersive.png'), clip });
+  await screenshot('xr-immersive.png');
 });
 
 test('tracking loss holds the target; pinch of a tracked hand is a clutch too', async () => {
@@ -196,6 +200,7 @@ test('tracking loss holds the target; pinch of a tracked hand is a clutch too', 
   const D = [0.04, 0.06, -0.05];
   await page.evaluate((p) => window.xrDevice.hands.right.position.set(p[0], p[1], p[2]), add(H0, D));
   await targetSettles(add(h0, toRobot(D)), 'target after the wrist motion');
+  await screenshot('xr-hands.png');
   await page.evaluate(() => window.xrDevice.hands.right.updatePinchValue(0));
   await until(async () => !(await xr()).hands.right.engaged, 'the pinch released');
   await page.evaluate(() => { window.xrDevice.primaryInputMode = 'controller'; });
