@@ -217,6 +217,7 @@ struct Client {
   std::vector<char> buf;  // unread bytes
   std::size_t len = 0;
   double stamp = 0;  // of the state message whose fragments are arriving (0: none)
+  std::uint64_t seq = 0, last_seq = 0;  // its "seq"; the last complete one's (0: none yet)
 
   explicit Client(int port) : buf(1 << 20) {
     fd = connectTo(port, 0);
@@ -237,6 +238,7 @@ struct Client {
 struct Samples {
   std::vector<double> receipt, kernel;
   std::uint64_t reads = 0, wakeups = 0;  // recvmsg calls that returned data, epoll_wait returns with events
+  std::uint64_t lost = 0;  // state frames missing between two a client received (their seq)
 };
 
 // Reads every client until stopped; records frames while `recording`. Clients come and go
@@ -342,14 +344,19 @@ class Reader {
       constexpr std::string_view kState = R"({"type":"state","stamp":)";
       const int opcode = p[0] & 0x0f;
       const bool fin = (p[0] & 0x80) != 0;
-      if (opcode == 1) c.stamp = text.substr(0, kState.size()) == kState
-                                     ? std::strtod(std::string(text.substr(kState.size())).c_str(), nullptr)
-                                     : 0;
+      if (opcode == 1) {
+        const bool state = text.substr(0, kState.size()) == kState;
+        c.stamp = state ? std::strtod(std::string(text.substr(kState.size())).c_str(), nullptr) : 0;
+        const auto at_seq = text.find(R"("seq":)");
+        c.seq = state && at_seq != std::string_view::npos ? std::strtoull(std::string(text.substr(at_seq + 6)).c_str(), nullptr, 10) : 0;
+      }
       if (fin && (opcode == 0 || opcode == 1) && c.stamp > 0) {  // the message's last fragment (under mutex_)
         if (recording_) {
           samples_.receipt.push_back(now - c.stamp);
           if (kernel > 0) samples_.kernel.push_back(kernel - c.stamp);
+          if (c.last_seq > 0 && c.seq > c.last_seq + 1) samples_.lost += c.seq - c.last_seq - 1;
         }
+        if (c.seq > 0) c.last_seq = c.seq;
         c.stamp = 0;
       }
       at += header + size;
@@ -442,6 +449,8 @@ struct PhaseRecord {
   Hist jitter, run_queue;  // histogram deltas over the phase
   Hist spin_gap;
   double latency_p99 = 0, jitter_p99 = 0, cpu = 0;
+  double dropped = 0, published = 0, dispatch_p50 = 0;  // the server's dropped and published frames; a connection takes a frame, p50
+  int clients = 0;                       // responsive clients (a stalled one not counted)
 };
 
 void addDelta(Hist& into, const Hist& a, const Hist& b) {
@@ -462,12 +471,85 @@ std::string range(const std::vector<double>& v, double scale, int decimals) {
   return out;
 }
 
+// The fan-out scaling run (--viewers 1,8,32,128): R rounds over the viewer counts, ascending and
+// descending in turn so that a drift of the machine falls on the small and the large counts
+// alike; then the largest count with a stalled client added, for frames lost by the responsive
+// ones. The growth per added viewer is the least-squares slope of the pooled latency p50 over
+// the viewer count, from the kernel's receive timestamps (the server's part: the bench client
+// reads its sockets one after the other, which would add its own time per viewer) and, for
+// comparison, from the bench client's receipt.
+template <class Phase>
+int scaling(const std::vector<int>& viewers, int rounds, double seconds, Phase& phase, std::vector<PhaseRecord>& records, int& round_now) {
+  auto name = [](int n) { return std::to_string(n) + (n == 1 ? " viewer" : " viewers"); };
+  for (int round = 1; round <= rounds; ++round) {
+    round_now = round;
+    std::printf("-- round %d of %d\n", round, rounds);
+    std::vector<int> order = viewers;
+    if (round % 2 == 0) std::reverse(order.begin(), order.end());
+    for (const int n : order) phase(name(n), n, false);
+  }
+  round_now = 0;
+  const int most = *std::max_element(viewers.begin(), viewers.end());
+  const std::string check = name(most) + " + 1 stalled";
+  phase(check, most, true);
+
+  std::printf("\n== fan-out: %d rounds of %.0f s per viewer count, pooled\n", rounds, seconds);
+  std::vector<double> xs, kernel_p50, receipt_p50;
+  for (const int n : viewers) {
+    Samples all;
+    std::vector<double> dispatch;
+    double dropped = 0;
+    for (const auto& rec : records) {
+      if (rec.name != name(n) || rec.round == 0) continue;
+      all.kernel.insert(all.kernel.end(), rec.samples.kernel.begin(), rec.samples.kernel.end());
+      all.receipt.insert(all.receipt.end(), rec.samples.receipt.begin(), rec.samples.receipt.end());
+      all.lost += rec.samples.lost;
+      dropped += rec.dropped;
+      dispatch.push_back(rec.dispatch_p50);
+    }
+    xs.push_back(n);
+    kernel_p50.push_back(percentile(all.kernel, 0.5));
+    receipt_p50.push_back(percentile(all.receipt, 0.5));
+    std::printf("%-14s latency p50 %7.1f us (kernel receive) %7.1f us (bench receipt), p99 %7.1f us | connection takes it p50 %s us"
+                " | %zu frames, %llu lost, %.0f dropped by the server\n",
+                name(n).c_str(), kernel_p50.back() * 1e6, receipt_p50.back() * 1e6, percentile(all.kernel, 0.99) * 1e6,
+                range(dispatch, 1e6, 0).c_str(), all.receipt.size(), static_cast<unsigned long long>(all.lost), dropped);
+  }
+  auto slope = [&](const std::vector<double>& ys) {
+    const double count = static_cast<double>(xs.size());
+    double mx = 0, my = 0;
+    for (std::size_t i = 0; i < xs.size(); ++i) mx += xs[i] / count, my += ys[i] / count;
+    double sxy = 0, sxx = 0;
+    for (std::size_t i = 0; i < xs.size(); ++i) sxy += (xs[i] - mx) * (ys[i] - my), sxx += (xs[i] - mx) * (xs[i] - mx);
+    return sxx > 0 ? sxy / sxx : 0.0;
+  };
+  const double growth = slope(kernel_p50), growth_receipt = slope(receipt_p50);
+  const double ends = (kernel_p50.back() - kernel_p50.front()) / (xs.back() - xs.front());
+  std::printf("growth per added viewer: %.2f us per connection (least squares over %zu counts; first to last %.2f us), bench receipt %.2f us;"
+              " goal <= 3 us per connection: %s\n",
+              growth * 1e6, xs.size(), ends * 1e6, growth_receipt * 1e6, growth <= 3e-6 ? "met" : "NOT met");
+  for (const auto& rec : records)
+    if (rec.name == check) {
+      const std::size_t frames = rec.samples.receipt.size();
+      // Every published frame, to every responsive viewer (but for the frames in flight when the
+      // recording started and stopped), and no gap in any viewer's seq.
+      const double expected = rec.clients * rec.published;
+      const bool ok = rec.samples.lost == 0 && static_cast<double>(frames) >= 0.98 * expected;
+      std::printf("no frame lost by the responsive viewers: %d viewers, %.0f frames published (%.1f Hz), %zu received of %.0f, %llu lost;"
+                  " the server dropped %.0f (the stalled client's): %s\n",
+                  rec.clients, rec.published, rec.published / seconds, frames, expected, static_cast<unsigned long long>(rec.samples.lost),
+                  rec.dropped, ok ? "met" : "NOT met");
+    }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string port;
   int pid = 0, clients = 32, rounds = 4;
   double seconds = 5;
+  std::vector<int> viewers;  // --viewers: the fan-out scaling run instead of the rounds below
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--port") port = argv[i + 1];
@@ -475,9 +557,18 @@ int main(int argc, char** argv) {
     else if (a == "--clients") clients = std::atoi(argv[i + 1]);
     else if (a == "--seconds") seconds = std::atof(argv[i + 1]);
     else if (a == "--rounds") rounds = std::max(1, std::atoi(argv[i + 1]));
+    else if (a == "--viewers") {
+      std::istringstream list(argv[i + 1]);
+      for (std::string item; std::getline(list, item, ',');)
+        if (const int n = std::atoi(item.c_str()); n > 0) viewers.push_back(n);
+      if (viewers.size() < 2) {
+        std::fprintf(stderr, "--viewers: at least two viewer counts, e.g. 1,8,32,128\n");
+        return 2;
+      }
+    }
   }
   if (port.empty() || pid <= 0) {
-    std::fprintf(stderr, "usage: %s --port P --pid SERVER_PID [--clients 32] [--seconds 5] [--rounds 4]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s --port P --pid SERVER_PID [--clients 32] [--seconds 5] [--rounds 4] [--viewers 1,8,32,128]\n", argv[0]);
     return 2;
   }
   Reader reader(std::stoi(port));
@@ -529,9 +620,9 @@ int main(int argc, char** argv) {
     r.frames = static_cast<double>(s.receipt.size());
     r.dropped = counter(m1, "capstack_state_frames_dropped_total") - counter(m0, "capstack_state_frames_dropped_total");
     std::printf("%-24s latency p50 %6.3f ms p99 %6.3f ms (kernel p50 %6.3f p99 %6.3f) | jitter p50 %5.1f us p99 %6.1f us"
-                " | CPU server %5.1f %% bench %5.1f %% | %6.0f frames, %4.0f dropped | load %.2f-%.2f | steal %.1f %% idle %.0f %%\n",
+                " | CPU server %5.1f %% bench %5.1f %% | %6.0f frames, %4.0f dropped, %llu lost | load %.2f-%.2f | steal %.1f %% idle %.0f %%\n",
                 r.name.c_str(), r.p50 * 1e3, r.p99 * 1e3, r.k50 * 1e3, r.k99 * 1e3, r.jitter_p50 * 1e6, r.jitter_p99 * 1e6,
-                r.cpu, r.bench_cpu, r.frames, r.dropped, r.load0, r.load1, r.steal, r.idle);
+                r.cpu, r.bench_cpu, r.frames, r.dropped, static_cast<unsigned long long>(s.lost), r.load0, r.load1, r.steal, r.idle);
     // Where a frame's time goes, p50/p99 in µs from its tick's stamp (the server's histograms).
     std::printf("%-24s   server p50/p99 us: publisher awake %s, encode %s, connection takes it %s, written %s\n", "",
                 stage(m0, m1, "capstack_stream_wake_seconds").c_str(), stage(m0, m1, "capstack_publish_seconds").c_str(),
@@ -554,9 +645,14 @@ int main(int argc, char** argv) {
     rec.latency_p99 = r.p99;
     rec.jitter_p99 = r.jitter_p99;
     rec.cpu = r.cpu;
+    rec.dropped = r.dropped;
+    rec.published = counter(m1, "capstack_state_frames_published_total") - counter(m0, "capstack_state_frames_published_total");
+    rec.dispatch_p50 = quantileDelta(histogram(m0, "capstack_stream_dispatch_seconds"), histogram(m1, "capstack_stream_dispatch_seconds"), 0.5);
+    rec.clients = n;
     addDelta(rec.spin_gap, g0, g1);
     records.push_back(std::move(rec));
   };
+  if (!viewers.empty()) return scaling(viewers, rounds, seconds, phase, records, round_now);
   const std::string many = std::to_string(clients) + " clients";
   const std::string many_stalled = many + " + 1 stalled";
   phase("1 client", 1, false);

@@ -187,7 +187,7 @@ int main(int argc, char** argv) {
     loop.start();
     if (markers) markers->start();
     if (capture) capture->start();
-    hub.startPublisher(options.publisher_on_control_cpu ? control_cpu : -1);
+    hub.startPublisher(ioc, options.publisher_on_control_cpu ? control_cpu : -1);
     listener->run();
     std::printf("  web root: %s\n", options.web_root.c_str());
     if (const auto missing = missingDashboardAssets(options.web_root); !missing.empty()) {

@@ -24,6 +24,8 @@ endfunction()
 
 capstack_api_tests(SCRIPT test_server.py
   GROUPS Http Static Origin Hello Commands Stack StrictFields Pairs Objects Roles Safety Backpressure BadInput Shutdown)
+# Fan-out: 128 viewers and a stalled client, no frame lost by the responsive ones.
+capstack_api_tests(SCRIPT test_fanout.py TIMEOUT 120 GROUPS FanOut)
 # State-frame fields for visualisers (link poses, object slots).
 capstack_api_tests(SCRIPT test_state_frames.py GROUPS Links ObjectSlot)
 # Marker perception end to end: frames rendered by capstack-tag-sequence.

@@ -4,6 +4,7 @@
 #include "foxglove/encoder.hpp"
 #include "protocol/command.hpp"
 
+#include <boost/asio/dispatch.hpp>
 #include <boost/asio/post.hpp>
 
 #include <chrono>
@@ -76,6 +77,7 @@ FoxgloveSession::FoxgloveSession(server::ServerStream&& stream, server::Hub& hub
 }
 
 FoxgloveSession::~FoxgloveSession() {
+  hub_.changeSubscriptions(subscribed_.load(std::memory_order_relaxed), 0);
   if (id_ != 0) {
     hub_.remove(id_);
     hub_.loop().sessionClosed(id_);
@@ -241,7 +243,8 @@ void FoxgloveSession::updateMask() {
   std::uint32_t mask = 0;
   for (std::size_t t = 0; t < kTopicCount; ++t)
     if (subs_[t].active) mask |= 1u << t;
-  subscribed_.store(mask, std::memory_order_relaxed);
+  const std::uint32_t old = subscribed_.exchange(mask, std::memory_order_relaxed);
+  hub_.changeSubscriptions(old & ~mask, mask & ~old);
 }
 
 void FoxgloveSession::clientAdvertise(const json& m) {
@@ -343,17 +346,18 @@ bool FoxgloveSession::wantsEvents() const {
   return (subscribed_.load(std::memory_order_relaxed) & (1u << static_cast<unsigned>(Topic::Events))) != 0;
 }
 
-void FoxgloveSession::offer(server::PublishedFrame& frame) {
-  const std::uint32_t mask = subscribed_.load(std::memory_order_relaxed) & ~(1u << static_cast<unsigned>(Topic::Events));
-  if (mask == 0) return;
-  std::array<SharedText, kTopicCount> payloads;
+void FoxgloveSession::offer(const server::SharedFrame& frame) {
+  if ((subscribed_.load(std::memory_order_relaxed) & ~(1u << static_cast<unsigned>(Topic::Events))) == 0) return;
+  net::dispatch(ws_.get_executor(), [self = shared_from_this(), frame] { self->takeFrame(*frame); });
+}
+
+// Strand only: each subscribed channel's message of the frame (a subscription made after the
+// publisher encoded it has none in this frame and starts with the next).
+void FoxgloveSession::takeFrame(const server::StreamFrame& frame) {
+  if (!open_ || closing_ || frame.seq <= last_seq_) return;
+  last_seq_ = frame.seq;
   for (std::size_t t = 0; t < kTopicCount; ++t)
-    if (mask & (1u << t)) payloads[t] = frame.foxglove.payload(static_cast<Topic>(t));
-  net::post(ws_.get_executor(), [self = shared_from_this(), payloads = std::move(payloads), ns = frame.foxglove.stampNs()]() mutable {
-    if (!self->open_ || self->closing_) return;
-    for (std::size_t t = 0; t < kTopicCount; ++t)
-      if (payloads[t]) self->push(static_cast<Topic>(t), {std::move(payloads[t]), ns});
-  });
+    if (subs_[t].active && frame.foxglove[t]) push(static_cast<Topic>(t), {frame.foxglove[t], frame.foxglove_stamp_ns});
 }
 
 void FoxgloveSession::deliver(SharedText message) {

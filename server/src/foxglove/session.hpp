@@ -48,7 +48,7 @@ class FoxgloveSession : public server::Session, public std::enable_shared_from_t
   void deliver(SharedText message) override;
   void shutdown() override;
   bool wantsEvents() const override;
-  void offer(server::PublishedFrame& frame) override;
+  void offer(const server::SharedFrame& frame) override;
 
  private:
   struct Pending {
@@ -62,6 +62,7 @@ class FoxgloveSession : public server::Session, public std::enable_shared_from_t
     std::uint64_t dropped = 0;  // since the last report
   };
 
+  void takeFrame(const server::StreamFrame& frame);
   void onAccept(beast::error_code ec);
   void doRead();
   void onRead(beast::error_code ec, std::size_t bytes);
@@ -97,9 +98,10 @@ class FoxgloveSession : public server::Session, public std::enable_shared_from_t
   std::array<std::uint8_t, 13> header_{};
   bool writing_now_ = false, open_ = false, closing_ = false, close_requested_ = false;
   std::uint64_t published_ = 0;
+  std::uint64_t last_seq_ = 0;  // the newest frame taken
   double tokens_ = 0.0;
   std::chrono::steady_clock::time_point refilled_, drops_reported_;
-  // Read by the publisher thread: one bit per Topic with an active subscription.
+  // Read by the fan-out: one bit per Topic with an active subscription (also counted in the hub).
   std::atomic<std::uint32_t> subscribed_{0};
 };
 

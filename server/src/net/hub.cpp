@@ -6,39 +6,71 @@
 #include "protocol/state_json.hpp"
 #include "state/unix_time.hpp"
 
+#include <boost/asio/post.hpp>
+
 #include <pthread.h>
 
+#include <algorithm>
 #include <chrono>
 
 namespace capstack::server {
 
 Hub::Hub(ControlLoop& loop, Metrics& metrics, const ServerOptions& options)
-    : loop_(loop), metrics_(metrics), options_(options), foxglove_(std::make_unique<foxglove::Encoder>(loop)) {}
+    : loop_(loop),
+      metrics_(metrics),
+      options_(options),
+      registry_(std::make_shared<const Registry>()),
+      foxglove_(std::make_unique<foxglove::Encoder>(loop)) {}
 
 Hub::~Hub() { stopPublisher(); }
 
 std::uint64_t Hub::add(const std::shared_ptr<Session>& session) {
   std::lock_guard lock(mutex_);
   const std::uint64_t id = next_id_++;
-  sessions_[id] = session;
+  auto next = std::make_shared<Registry>(*registry_);
+  next->emplace_back(id, session);
+  registry_ = std::move(next);
   return id;
 }
 
 void Hub::remove(std::uint64_t id) {
   std::lock_guard lock(mutex_);
-  sessions_.erase(id);
+  auto next = std::make_shared<Registry>();
+  next->reserve(registry_->size());
+  for (const auto& entry : *registry_)
+    if (entry.first != id) next->push_back(entry);
+  registry_ = std::move(next);
 }
 
 std::size_t Hub::sessionCount() const {
   std::lock_guard lock(mutex_);
-  return sessions_.size();
+  return registry_->size();
+}
+
+std::shared_ptr<const Hub::Registry> Hub::registry() const {
+  std::lock_guard lock(mutex_);
+  return registry_;
 }
 
 void Hub::sessions(std::vector<std::shared_ptr<Session>>& out) const {
   out.clear();
-  std::lock_guard lock(mutex_);
-  for (const auto& [id, weak] : sessions_)
+  const auto all = registry();
+  for (const auto& [id, weak] : *all)
     if (auto s = weak.lock()) out.push_back(std::move(s));
+}
+
+void Hub::changeSubscriptions(std::uint32_t removed, std::uint32_t added) {
+  for (std::size_t t = 0; t < subscribers_.size(); ++t) {
+    if (removed & (1u << t)) subscribers_[t].fetch_sub(1, std::memory_order_relaxed);
+    if (added & (1u << t)) subscribers_[t].fetch_add(1, std::memory_order_relaxed);
+  }
+}
+
+std::uint32_t Hub::subscribedTopics() const {
+  std::uint32_t mask = 0;
+  for (std::size_t t = 0; t < subscribers_.size(); ++t)
+    if (subscribers_[t].load(std::memory_order_relaxed) > 0) mask |= 1u << t;
+  return mask;
 }
 
 SharedText Hub::latestState() const {
@@ -46,7 +78,9 @@ SharedText Hub::latestState() const {
   return latest_state_;
 }
 
-void Hub::startPublisher(int cpu) {
+void Hub::startPublisher(boost::asio::io_context& io, int cpu) {
+  lanes_.clear();
+  for (int i = 0; i < std::max(1, options_.io_threads); ++i) lanes_.push_back(boost::asio::make_strand(io));
   stop_ = false;
   publisher_ = std::thread([this, cpu] {
     pthread_setname_np(pthread_self(), "capstack-pub");
@@ -118,12 +152,41 @@ void Hub::publish() {
       std::lock_guard lock(state_mutex_);
       latest_state_ = frame;
     }
-    sessions(targets);
-    foxglove_->begin(snap);
-    PublishedFrame published{snap, frame, *foxglove_};
-    for (const auto& s : targets) s->offer(published);
-    targets.clear();
+    auto published = std::make_shared<StreamFrame>();
+    published->seq = seq;
+    published->time = snap.time;
+    published->stamp = snap.stamp;
+    published->native = std::move(frame);
+    if (const std::uint32_t topics = subscribedTopics() & ~(1u << static_cast<unsigned>(foxglove::Topic::Events))) {
+      foxglove_->begin(snap);
+      published->foxglove_stamp_ns = foxglove_->stampNs();
+      for (std::size_t t = 0; t < foxglove::kTopicCount; ++t)
+        if (topics & (1u << t)) published->foxglove[t] = foxglove_->payload(static_cast<foxglove::Topic>(t));
+    }
+    fanOut(std::move(published));
   }
+}
+
+// One job per lane, all posted at once. Lane k hands the frame to the sessions whose id is k
+// modulo the lane count; a session's offer runs the session's strand inline when that strand is
+// idle (the job runs on an io thread), so its write starts right there, with no further trip
+// through the io_context per session.
+void Hub::fanOut(std::shared_ptr<const StreamFrame> frame) {
+  auto sessions = registry();
+  const std::size_t n = sessions->size();
+  if (n == 0 || lanes_.empty()) return;
+  const std::size_t lanes = lanes_.size();
+  const std::size_t start = static_cast<std::size_t>(fanouts_++ % n);  // nobody is always served last
+  for (std::size_t k = 0; k < lanes; ++k)
+    boost::asio::post(lanes_[k], [frame, sessions, start, k, lanes] {
+      const Registry& all = *sessions;
+      const std::size_t count = all.size();
+      for (std::size_t i = 0; i < count; ++i) {
+        const auto& [id, weak] = all[(start + i) % count];
+        if (id % lanes != k) continue;
+        if (const auto s = weak.lock()) s->offer(frame);
+      }
+    });
 }
 
 }  // namespace capstack::server

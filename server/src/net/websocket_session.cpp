@@ -218,27 +218,30 @@ void WebSocketSession::reply(const json& message) {
   enqueue(std::make_shared<const std::string>(message.dump(-1, ' ', false, json::error_handler_t::replace)));
 }
 
-void WebSocketSession::offer(PublishedFrame& frame) {
+void WebSocketSession::offer(const SharedFrame& frame) {
   if (!want_state_.load(std::memory_order_relaxed)) return;
-  const double rate = rate_.load(std::memory_order_relaxed);
-  const double stream = hub_.options().stream_rate;
-  const double t = frame.snapshot.time;
-  if (rate > 0.0 && rate < stream) {
-    if (t + 0.5 / hub_.options().rate < next_state_time_) return;
-    next_state_time_ = std::max(next_state_time_ + 1.0 / rate, t + 1.0 / rate - 1.0 / stream);
-  }
-  offerState(frame.native, frame.snapshot.stamp);
+  net::dispatch(ws_.get_executor(), [self = shared_from_this(), frame] { self->takeState(*frame); });
 }
 
-void WebSocketSession::offerState(SharedText frame, double stamp) {
-  net::post(ws_.get_executor(), [self = shared_from_this(), frame = std::move(frame), stamp]() mutable {
-    if (!self->open_ || self->closing_) return;
-    self->hub_.metrics().stream_dispatch_seconds.observe(unixNow() - stamp);
-    if (self->state_) self->hub_.metrics().frames_dropped.fetch_add(1, std::memory_order_relaxed);
-    self->state_ = std::move(frame);
-    self->state_stamp_ = stamp;
-    self->doWrite();
-  });
+// Strand only. Latest value wins: an unsent older frame is replaced (dropped, counted).
+void WebSocketSession::takeState(const StreamFrame& frame) {
+  if (!open_ || closing_ || !want_state_.load(std::memory_order_relaxed)) return;
+  if (frame.seq <= last_seq_) {  // not expected (a session's lane hands it the frames in order)
+    hub_.metrics().frames_dropped.fetch_add(1, std::memory_order_relaxed);
+    return;
+  }
+  last_seq_ = frame.seq;
+  const double rate = rate_.load(std::memory_order_relaxed);
+  const double stream = hub_.options().stream_rate;
+  if (rate > 0.0 && rate < stream) {
+    if (frame.time + 0.5 / hub_.options().rate < next_state_time_) return;
+    next_state_time_ = std::max(next_state_time_ + 1.0 / rate, frame.time + 1.0 / rate - 1.0 / stream);
+  }
+  hub_.metrics().stream_dispatch_seconds.observe(unixNow() - frame.stamp);
+  if (state_) hub_.metrics().frames_dropped.fetch_add(1, std::memory_order_relaxed);
+  state_ = frame.native;
+  state_stamp_ = frame.stamp;
+  doWrite();
 }
 
 void WebSocketSession::deliver(SharedText message) {

@@ -35,16 +35,17 @@ class WebSocketSession : public Session, public std::enable_shared_from_this<Web
   void run(http::request<http::string_body> request);
 
   // Thread-safe: they post to the session's strand.
-  void offerState(SharedText frame, double stamp);
   void deliver(SharedText message) override;
   void shutdown() override;
 
   std::uint64_t id() const override { return id_; }
   bool wantsEvents() const override { return want_events_.load(std::memory_order_relaxed); }
-  // Publisher thread only: offers the state frame when the subscribed rate wants one.
-  void offer(PublishedFrame& frame) override;
+  // Any thread (the hub's fan-out on an io thread): the strand takes the frame when the
+  // subscribed rate wants one.
+  void offer(const SharedFrame& frame) override;
 
  private:
+  void takeState(const StreamFrame& frame);
   void onAccept(beast::error_code ec);
   void doRead();
   void onRead(beast::error_code ec, std::size_t bytes);
@@ -69,7 +70,10 @@ class WebSocketSession : public Session, public std::enable_shared_from_this<Web
   std::atomic<double> rate_{0.0};
   double tokens_ = 0.0;
   std::chrono::steady_clock::time_point refilled_;
-  double next_state_time_ = 0.0;  // publisher thread: control time of the next frame wanted
+  // Strand only: the newest frame's seq taken and the control time of the next frame wanted at
+  // the subscribed rate.
+  std::uint64_t last_seq_ = 0;
+  double next_state_time_ = 0.0;
 };
 
 }  // namespace capstack::server
