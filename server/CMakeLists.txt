@@ -31,6 +31,7 @@ add_executable(capstack-server
   src/net/http_session.cpp
   src/net/websocket_session.cpp
   src/net/static_files.cpp
+  src/net/robot_geometry.cpp
   src/net/tls.cpp
   src/foxglove/channels.cpp
   src/foxglove/client_publish.cpp

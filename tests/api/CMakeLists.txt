@@ -38,3 +38,6 @@ capstack_api_tests(SCRIPT test_motion_quality.py PREFIX Motion TIMEOUT 240
 capstack_api_tests(SCRIPT test_tls.py PREFIX Tls TIMEOUT 120 GROUPS SelfSigned Files)
 # Robot backends: the MuJoCo physics behind the server, closed-loop state and robot faults.
 capstack_api_tests(SCRIPT test_robot_backend.py PREFIX Robot GROUPS Mujoco MujocoFault)
+# The robot's drawable geometry: link kinematics, visual elements and the mesh route (the UR5 and the
+# Panda of ../shared are skipped when absent).
+capstack_api_tests(SCRIPT test_meshes.py PREFIX Meshes TIMEOUT 120 GROUPS Bundled Robots)

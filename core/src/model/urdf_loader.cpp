@@ -168,32 +168,34 @@ std::vector<CapsuleElement> checkStructure(tinyxml2::XMLDocument& doc, const std
   return capsules;
 }
 
-CollisionGeometry fromUrdf(const urdf::Collision& c, const std::string& link, const PackageMap& packages,
+CollisionGeometry fromUrdf(const urdf::GeometrySharedPtr& geometry, const urdf::Pose& origin, const std::string& name,
+                           const char* element, const std::string& link, const PackageMap& packages,
                            const std::string& base_dir, const std::string& source) {
   CollisionGeometry g;
-  g.name = c.name;
-  g.X_LG = toIsometry(c.origin);
-  if (!c.geometry) fail(source, "link '" + link + "': collision element without geometry");
-  switch (c.geometry->type) {
+  g.name = name;
+  g.X_LG = toIsometry(origin);
+  if (!geometry) fail(source, "link '" + link + "': " + element + " element without geometry");
+  const urdf::Geometry& geom = *geometry;
+  switch (geom.type) {
     case urdf::Geometry::SPHERE:
       g.kind = CollisionGeometry::Kind::Sphere;
-      g.radius = static_cast<const urdf::Sphere&>(*c.geometry).radius;
+      g.radius = static_cast<const urdf::Sphere&>(geom).radius;
       break;
     case urdf::Geometry::BOX: {
-      const auto& b = static_cast<const urdf::Box&>(*c.geometry);
+      const auto& b = static_cast<const urdf::Box&>(geom);
       g.kind = CollisionGeometry::Kind::Box;
       g.box_size = Eigen::Vector3d(b.dim.x, b.dim.y, b.dim.z);
       break;
     }
     case urdf::Geometry::CYLINDER: {
-      const auto& cy = static_cast<const urdf::Cylinder&>(*c.geometry);
+      const auto& cy = static_cast<const urdf::Cylinder&>(geom);
       g.kind = CollisionGeometry::Kind::Cylinder;
       g.radius = cy.radius;
       g.length = cy.length;
       break;
     }
     case urdf::Geometry::MESH: {
-      const auto& m = static_cast<const urdf::Mesh&>(*c.geometry);
+      const auto& m = static_cast<const urdf::Mesh&>(geom);
       g.kind = CollisionGeometry::Kind::Mesh;
       g.mesh_uri = m.filename;
       g.mesh_path = resolveUri(m.filename, packages, base_dir);
@@ -202,6 +204,24 @@ CollisionGeometry fromUrdf(const urdf::Collision& c, const std::string& link, co
     }
   }
   return g;
+}
+
+CollisionGeometry fromUrdf(const urdf::Collision& c, const std::string& link, const PackageMap& packages,
+                           const std::string& base_dir, const std::string& source) {
+  return fromUrdf(c.geometry, c.origin, c.name, "collision", link, packages, base_dir, source);
+}
+
+VisualGeometry fromUrdf(const urdf::Visual& v, const std::string& link, const PackageMap& packages,
+                        const std::string& base_dir, const std::string& source) {
+  VisualGeometry out;
+  out.geometry = fromUrdf(v.geometry, v.origin, v.name, "visual", link, packages, base_dir, source);
+  out.material = v.material_name;
+  if (v.material) {
+    const urdf::Color& c = v.material->color;
+    out.rgba = Eigen::Vector4d(c.r, c.g, c.b, c.a);
+    out.has_color = out.rgba.allFinite();
+  }
+  return out;
 }
 
 RobotModel build(const std::string& xml, const PackageMap& packages, const std::string& source,
@@ -234,6 +254,8 @@ RobotModel build(const std::string& xml, const PackageMap& packages, const std::
     link.name = l->name;
     for (const urdf::CollisionSharedPtr& c : l->collision_array)
       if (c) link.collisions.push_back(fromUrdf(*c, l->name, packages, base_dir, source));
+    for (const urdf::VisualSharedPtr& v : l->visual_array)
+      if (v) link.visuals.push_back(fromUrdf(*v, l->name, packages, base_dir, source));
     model.links.push_back(std::move(link));
   }
   for (const CapsuleElement& c : capsules) model.links[static_cast<std::size_t>(link_index.at(c.link))].collisions.push_back(c.geometry);

@@ -61,6 +61,7 @@ ControlLoop::ControlLoop(const scenario::Scenario& scenario, std::unique_ptr<con
     : scenario_(scenario), controller_(std::move(controller)), robot_(std::move(robot)), options_(std::move(options)),
       metrics_(metrics), period_(1.0 / options_.rate), command_stats_(controller_->model().a_max),
       measurement_check_(controller_->model(), options_.measurement),
+      tracking_(Eigen::VectorXd::Zero(controller_->model().nq)), geometry_(controller_->model()),
       skeleton_(scenario.skeleton, controller_->model(), controller_->home()) {
   const auto& cm = controller_->collisions();
   for (const auto& p : cm.pairs()) pair_names_.push_back(p.name);
@@ -238,7 +239,8 @@ void ControlLoop::rebuildModelDocument() {
   }
   json links = json::array();
   for (const auto& l : m.links) {
-    json link{{"name", l.name}};
+    json link = geometry_.linkFields(links.size());
+    link["name"] = l.name;
     if (l.parent_joint >= 0) {
       const auto& j = m.joints[static_cast<std::size_t>(l.parent_joint)];
       link["parent"] = m.links[static_cast<std::size_t>(j.parent_link)].name;
@@ -283,7 +285,8 @@ void ControlLoop::rebuildModelDocument() {
            {"pairs", pairs},
            {"object_capacity", cm.objects().size()},
            {"stack", stackJson()},
-           {"skeleton", scenario::toJson(skeleton_.setup())}};
+           {"skeleton", scenario::toJson(skeleton_.setup())},
+           {"backend", {{"name", robot_->name()}, {"tracking_limit", options_.measurement.tracking}}}};
   auto text = std::make_shared<const std::string>(doc.dump(-1, ' ', false, json::error_handler_t::replace));
   std::lock_guard lock(model_mutex_);
   model_doc_ = std::move(text);
@@ -377,6 +380,7 @@ void ControlLoop::measureRobot() {
   measured_ = robot_->read(q_measured_);
   if (!measured_) return;
   measurement_cause_ = measurement_check_.check(q_measured_, have_command_ ? &q_commanded_ : nullptr);
+  if (have_command_) tracking_ = q_measured_ - q_commanded_;
   if (measurement_cause_ != nullptr && robot_fault_ == nullptr) {
     robot_fault_ = measurement_cause_;
     const int j = measurement_check_.joint();
@@ -716,6 +720,7 @@ void ControlLoop::sizeSnapshot(Snapshot& s) {
   s.qdot = c.qdot();
   s.q_commanded = c.q();
   s.qdot_measured = Eigen::VectorXd::Zero(c.model().nq);
+  s.tracking = Eigen::VectorXd::Zero(c.model().nq);
   s.capsules.resize(cm.capsules().size());
   s.links.resize(c.model().links.size());
   s.skeleton.source.reserve(64);
@@ -775,6 +780,7 @@ void ControlLoop::fillSnapshot(Snapshot& s, double jitter) {
   s.measured = measured_;
   s.robot_fault = robot_fault_;
   s.tracking_error = measurement_check_.trackingError();
+  s.tracking = tracking_;
   if (const Eigen::VectorXd* v = robot_->measuredVelocity(); v != nullptr && v->size() == s.qdot_measured.size()) {
     s.qdot_measured = *v;
     s.has_qdot_measured = true;

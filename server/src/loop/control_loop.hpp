@@ -8,6 +8,7 @@
 #include "robot/measurement_check.hpp"
 #include "perception/marker_frame.hpp"
 #include "loop/skeleton_driver.hpp"
+#include "net/robot_geometry.hpp"
 #include "protocol/command.hpp"
 #include "state/metrics.hpp"
 #include "state/snapshot.hpp"
@@ -98,6 +99,8 @@ class ControlLoop {
 
   // /api/model, rebuilt by the loop after stack or pair edits.
   SharedText modelDocument() const;
+  // The visual/collision meshes /api/model names (constant: readable from any thread).
+  const RobotGeometry& geometry() const { return geometry_; }
   // The static part of hello: scenario, robot, counts (the stack as at startup).
   const nlohmann::json& modelSummary() const { return summary_; }
   const std::vector<std::string>& pairNames() const { return pair_names_; }
@@ -170,6 +173,8 @@ class ControlLoop {
   // A measuring backend: the check of each measurement, and the fault that holds the robot until
   // release_estop acknowledges it (docs/protocol.md, "Robot faults").
   MeasurementCheck measurement_check_;
+  Eigen::VectorXd tracking_;  // per joint q_measured − the previous tick's command (0 without)
+  RobotGeometry geometry_;
   const char* robot_fault_ = nullptr;
   const char* measurement_cause_ = nullptr;  // the last measurement's, nullptr: good
   bool measured_ = false, have_command_ = false;

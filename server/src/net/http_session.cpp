@@ -180,6 +180,7 @@ void HttpSession::handle(Request& req) {
     if (!state) return send(textResponse(req, http::status::service_unavailable, "application/json", R"({"error":"no state yet"})"));
     return send(textResponse(req, http::status::ok, "application/json", *state));
   }
+  if (path == "/api/meshes" || path.rfind("/api/meshes/", 0) == 0) return handleMesh(req, path);
   if (path.rfind("/api/", 0) == 0 || path == "/ws")
     return send(textResponse(req, http::status::not_found, "text/plain", "not found\n"));
 
@@ -188,26 +189,51 @@ void HttpSession::handle(Request& req) {
     if (path == "/" || path == "/index.html") return send(textResponse(req, http::status::ok, "text/html; charset=utf-8", std::string(kFallbackIndex)));
     return send(textResponse(req, http::status::not_found, "text/plain", "not found\n"));
   }
+  if (!sendFile(req, *file, mimeType(*file))) send(textResponse(req, http::status::not_found, "text/plain", "not found\n"));
+}
+
+// /api/meshes/<id>: a mesh file /api/model names, by the id in its "url" (docs/protocol.md, "Meshes").
+void HttpSession::handleMesh(Request& req, std::string_view path) {
+  auto fail = [&](std::string message) {
+    const nlohmann::json body{{"error", "unknown_mesh"}, {"message", std::move(message)}};
+    return send(textResponse(req, http::status::not_found, "application/json", body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n"));
+  };
+  const std::string_view prefix = "/api/meshes/";
+  const auto& geometry = hub_.loop().geometry();
+  if (path.size() <= prefix.size())
+    return fail("mesh files are /api/meshes/<id>, with the ids of /api/model's \"url\" fields (" +
+                std::to_string(geometry.meshCount()) + " meshes)");
+  const std::string_view id = path.substr(prefix.size());
+  const RobotGeometry::MeshFile* mesh = geometry.find(id);
+  if (mesh == nullptr)
+    return fail("no mesh '" + std::string(id.substr(0, 64)) + "': " + std::to_string(geometry.meshCount()) +
+                " meshes, ids as /api/model's \"url\" fields name them");
+  if (!sendFile(req, mesh->path, meshContentType(mesh->format))) fail("mesh " + std::string(id) + ": the file can no longer be read");
+}
+
+bool HttpSession::sendFile(const Request& req, const std::string& file, std::string_view content_type) {
   http::file_body::value_type body;
   beast::error_code ec;
-  body.open(file->c_str(), beast::file_mode::scan, ec);
-  if (ec) return send(textResponse(req, http::status::not_found, "text/plain", "not found\n"));
+  body.open(file.c_str(), beast::file_mode::scan, ec);
+  if (ec) return false;
   const auto size = body.size();
   if (req.method() == http::verb::head) {
     http::response<http::empty_body> res{http::status::ok, req.version()};
     res.set(http::field::server, "capstack-server");
-    res.set(http::field::content_type, mimeType(*file));
+    res.set(http::field::content_type, content_type);
     res.content_length(size);
     res.keep_alive(req.keep_alive());
-    return send(std::move(res));
+    send(std::move(res));
+    return true;
   }
   http::response<http::file_body> res{std::piecewise_construct, std::make_tuple(std::move(body)),
                                       std::make_tuple(http::status::ok, req.version())};
   res.set(http::field::server, "capstack-server");
-  res.set(http::field::content_type, mimeType(*file));
+  res.set(http::field::content_type, content_type);
   res.content_length(size);
   res.keep_alive(req.keep_alive());
   send(std::move(res));
+  return true;
 }
 
 void HttpSession::handleCamera(Request& req, std::string_view path) {

@@ -35,6 +35,11 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   void handle(boost::beast::http::request<boost::beast::http::string_body>& req);
   // /api/cameras[/<camera>/image]: POST an image, GET the last one (docs/protocol.md).
   void handleCamera(boost::beast::http::request<boost::beast::http::string_body>& req, std::string_view path);
+  // /api/meshes/<id>: the robot's mesh files (docs/protocol.md, "Meshes").
+  void handleMesh(boost::beast::http::request<boost::beast::http::string_body>& req, std::string_view path);
+  // A file as the response (HEAD: its headers); false when it cannot be opened.
+  bool sendFile(const boost::beast::http::request<boost::beast::http::string_body>& req, const std::string& file,
+                std::string_view content_type);
   bool originAllowed(const boost::beast::http::request<boost::beast::http::string_body>& req) const;
 
   ServerStream stream_;

@@ -149,6 +149,9 @@ std::string stateFrame(const Snapshot& s, std::uint64_t seq, const std::vector<s
   w.key("tracking_error");
   if (s.measured) w.number(s.tracking_error);
   else w.raw("null");
+  w.key("tracking");
+  if (s.measured) w.numbers(s.tracking);
+  else w.raw("null");
   w.key("qdot_measured");
   if (s.has_qdot_measured) w.numbers(s.qdot_measured);
   else w.raw("null");

@@ -141,6 +141,7 @@ struct Snapshot {
   bool measured = false, has_qdot_measured = false;
   const char* robot_fault = nullptr;  // a static cause string, nullptr: none
   double tracking_error = 0.0;
+  Eigen::VectorXd tracking;  // per joint q_measured − the previous tick's command
   std::vector<Eigen::Matrix<double, 7, 1>> capsules;
   std::vector<Eigen::Matrix<double, 7, 1>> links;  // [x y z qx qy qz qw] per model link, world frame
   std::vector<PairSnap> pairs;  // reserved to the pair count

@@ -27,10 +27,20 @@ struct CollisionGeometry {
   Eigen::Vector3d mesh_scale = Eigen::Vector3d::Ones();  // <mesh scale="x y z">
 };
 
+// Visual geometry of a link (<visual>): the same shapes as collision geometry (a mesh whose file
+// cannot be found keeps mesh_path "": visuals never stop a load), and the material's colour.
+struct VisualGeometry {
+  CollisionGeometry geometry;
+  std::string material;  // the material's name, may be empty
+  bool has_color = false;
+  Eigen::Vector4d rgba = Eigen::Vector4d(0.7, 0.7, 0.7, 1.0);  // <color rgba>, when has_color
+};
+
 struct Link {
   std::string name;
   int parent_joint = -1;  // index into RobotModel::joints, -1 for the root
   std::vector<CollisionGeometry> collisions;
+  std::vector<VisualGeometry> visuals;
 };
 
 struct Joint {
