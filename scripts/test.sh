@@ -17,6 +17,8 @@ node --test "$root/tests/browser/dashboard.test.mjs" "$root/tests/browser/skelet
 node --test "$root/tests/browser/layout.test.mjs"
 # The camera view with detected tags (docs/markers.md).
 node --test "$root/tests/browser/camera.test.mjs"
+# Robots with visual meshes (../shared, skipped when absent) and a measuring backend (MuJoCo).
+node --test "$root/tests/browser/robots.test.mjs" "$root/tests/browser/backend.test.mjs"
 # The headset mode with an emulated Quest 3 (iwer injected by the test; docs/xr.md).
 node --test "$root/tests/browser/xr.test.mjs"
 # The page's frame time and memory over a session with the full collision matrix (60 s by default).

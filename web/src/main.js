@@ -16,6 +16,7 @@ import { pairLabel, cm, errorUnit, clock } from './names.js';
 import { XrTeleop, xrOptions } from './xr.js';
 
 const $ = (id) => document.getElementById(id);
+const TRACKED = 4; // joints in the tracking-error plot (the worst ones)
 const TELEOP_PERIOD = 40; // ms between set_targets while dragging (25 Hz)
 const MAX_IN_FLIGHT = 8; // set_targets/heartbeats awaiting their ack before we skip a tick
 
@@ -52,7 +53,10 @@ class App {
     this.rafs = 0; // animation frames (rendered or not)
     this.idleFrames = 0; // animation frames with nothing to render (since the last resolution check)
 
-    this.view = new SceneView($('view'), viewOptions(new URLSearchParams(location.search)));
+    this.view = new SceneView($('view'), { ...viewOptions(new URLSearchParams(location.search)), base,
+      onNote: (text, cls) => this.logEvent(text, cls) });
+    this.backend = null; // hello's model.backend (the robot backend's name)
+    this.lastFault = null; // the last robot_fault event
     this.xr = new XrTeleop(this, xrOptions(new URLSearchParams(location.search)));
     this.stackPanel = new StackPanel($('stack'), this);
     this.matrix = new MatrixView($('matrix'));
@@ -65,6 +69,7 @@ class App {
       dist: new Plot($('plot-dist'), { title: 'Pair distance [cm]', unit: ' cm', scale: 100, digits: 1, min: 0, empty: 'select pairs in the collision matrix', missing: 'culled' }),
       err: new Plot($('plot-err'), { title: 'Task error [m or rad]', log: true, unit: '' }),
       time: new Plot($('plot-time'), { title: 'Tick timing [µs]', unit: ' µs', scale: 1e6, digits: 0, log: true }),
+      track: new Plot($('plot-track'), { title: 'Tracking error [mrad or mm]', unit: '', scale: 1e3, digits: 2, log: true, empty: 'no measurement' }),
     };
     this.bindUi();
     this.bindConnection();
@@ -112,6 +117,11 @@ class App {
       if (tool) sel.value = tool.name;
     }
     this.pairByIndex = new Map(m.pairs.map((p) => [p.index, p]));
+    this.jointIndex = new Map(m.joints.map((j) => [j.name, j.index]));
+    this.prismatic = new Set(m.links.filter((l) => l.kinematics?.type === 'prismatic').map((l) => l.joint));
+    const limit = m.backend?.tracking_limit;
+    this.plots.track.setRefs(Number.isFinite(limit) ? [{ value: limit, color: BAND_HEX[0], label: `fault bound ${(limit * 1e3).toFixed(0)} mrad` }] : []);
+    $('opt-meshes-box').hidden = !this.view.robot.hasGeometry();
     this.taskUnits = new Map(m.stack.flat().map((t) => [t.name, errorUnit(t.type) ? ` ${errorUnit(t.type)}` : '']));
     // Forget the plotted series of tasks that left the stack.
     const tasks = new Set(m.stack.flat().map((t) => t.name));
@@ -135,6 +145,7 @@ class App {
       this.leaseTimeout = h.lease_timeout || 0.2;
       this.tokenRequired = h.token_required;
       $('conn-server').textContent = `${h.server} (protocol ${h.protocol})`;
+      this.backend = h.model?.backend ?? null;
       this.logEvent(`connected as session ${h.session} (${h.role})`);
       this.scheduleModelReload();
       this.updateRole();
@@ -200,6 +211,9 @@ class App {
         j++;
       }
     }
+    this.plotTracking(s, t);
+    const measured = !!s.robot?.measured;
+    if ($('opt-ghost-box').hidden === measured) $('opt-ghost-box').hidden = !measured;
     if (s.timing) {
       this.plots.time.push('tick', '#5eb1ff', t, s.timing.total);
       this.plots.time.push('solve', '#ff8a5e', t, s.timing.solve);
@@ -211,6 +225,35 @@ class App {
     this.cameraView.onState(s);
     this.skeleton.onState(s);
     this.skeletonLag.onState(s);
+  }
+
+  /** Tracking error per joint (|q_measured − the previous tick's command|) while the backend
+   *  measures: the TRACKED joints with the largest error over the last 2 s (chosen again once a
+   *  second, so that series do not flicker), with the fault bound. */
+  plotTracking(s, t) {
+    const r = s.robot, cell = $('plot-track-cell');
+    const on = !!(r && r.measured && Array.isArray(r.tracking));
+    if (cell.hidden === on) {
+      cell.hidden = !on;
+      cell.parentNode.classList.toggle('four', on);
+      this.view.resize();
+    }
+    if (!on || !this.model) return;
+    const plot = this.plots.track, joints = this.model.joints, e = r.tracking;
+    if (!this.trackPeak || this.trackPeak.length !== e.length) { this.trackPeak = new Float64Array(e.length); this.trackPicked = -Infinity; }
+    const peak = this.trackPeak;
+    for (let i = 0; i < e.length; i++) peak[i] = Math.max(peak[i], Math.abs(e[i] ?? 0));
+    if (t - this.trackPicked >= 1 || t < this.trackPicked) {
+      const worst = [...peak.keys()].sort((a, b) => peak[b] - peak[a]).slice(0, TRACKED).map((i) => joints[i]?.name).filter(Boolean);
+      for (const name of [...plot.series.keys()]) if (!worst.includes(name)) plot.remove(name);
+      worst.forEach((name) => plot.ensure(name, SERIES[(this.jointIndex.get(name) ?? 0) % SERIES.length]));
+      this.trackPicked = t;
+      if (t - (this.trackDecay ?? -Infinity) >= 2) { peak.fill(0); this.trackDecay = t; }
+    }
+    for (const [name, ser] of plot.series) {
+      const j = this.jointIndex.get(name);
+      plot.push(name, ser.color, t, Math.abs(e[j] ?? NaN), name, this.prismatic?.has(name) ? ' mm' : ' mrad');
+    }
   }
 
   onEvent(ev) {
@@ -235,6 +278,10 @@ class App {
       case 'reset': text = `robot reset to home${who}`; break;
       case 'joint_positions_set': text = `joint positions set${who}`; break;
       case 'shutdown': text = 'server shutting down'; cls = 'bad'; break;
+      case 'robot_fault':
+        this.lastFault = ev;
+        text = `robot fault: ${faultText(ev)} — the robot holds; Release acknowledges it once the measurement is good`; cls = 'bad'; break;
+      case 'robot_fault_cleared': text = `robot fault (${ev.cause.replace(/_/g, ' ')}) acknowledged${who}`; break;
     }
     this.logEvent(text, cls, ev.time);
   }
@@ -402,10 +449,23 @@ class App {
         this.view.setGizmoMode(e.key === 'r' ? 'rotate' : 'translate');
       }
     });
-    $('opt-frames').addEventListener('change', (e) => this.view.setShowFrames(e.target.checked));
-    $('opt-far').addEventListener('change', (e) => { this.view.showFarPairs = e.target.checked; if (this.state) this.view.applyState(this.state); });
-    $('opt-gizmos').addEventListener('change', (e) => this.view.setGizmoEnabled(e.target.checked));
-    $('opt-dist').addEventListener('change', (e) => this.view.setDistanceLabels(e.target.checked));
+    // View toggles, kept in localStorage across reloads (capstack.view.<name>).
+    const toggle = (id, apply, initial = true) => {
+      const el = $(id), key = `capstack.view.${id.slice(4)}`;
+      try { const saved = localStorage.getItem(key); if (saved !== null) el.checked = saved === '1'; } catch { /* storage disabled */ }
+      el.addEventListener('change', () => {
+        try { localStorage.setItem(key, el.checked ? '1' : '0'); } catch { /* storage disabled */ }
+        apply(el.checked);
+      });
+      if (initial) apply(el.checked);
+    };
+    toggle('opt-frames', (on) => this.view.setShowFrames(on));
+    toggle('opt-far', (on) => { this.view.showFarPairs = on; if (this.state) this.view.applyState(this.state); });
+    toggle('opt-gizmos', (on) => this.view.setGizmoEnabled(on), false); // updateRole applies it
+    toggle('opt-dist', (on) => this.view.setDistanceLabels(on));
+    toggle('opt-capsules', (on) => this.view.setShowCapsules(on));
+    toggle('opt-meshes', (on) => this.view.setShowMeshes(on));
+    toggle('opt-ghost', (on) => this.view.setShowGhost(on));
     $('btn-details').addEventListener('click', () => {
       const d = $('status-details');
       d.hidden = !d.hidden;
@@ -613,7 +673,8 @@ class App {
     const op = live ? s.operator : null;
     const role = !open ? 'offline' : me ? 'operator' : op != null ? 'other' : 'observer';
     let robot = 'unknown';
-    if (live) robot = s.estop ? 'estop' : s.watchdog ? 'holding' : 'following';
+    const fault = live ? s.robot?.fault ?? null : null;
+    if (live) robot = s.estop ? 'estop' : fault ? 'fault' : s.watchdog ? 'holding' : 'following';
     const lease = !live || op == null ? 'none' : s.watchdog ? 'lapsed' : 'live';
     let headline, next = '', level = '';
     if (!open) {
@@ -629,6 +690,11 @@ class App {
       headline = 'E-STOP engaged: the robot is stopped (every joint velocity is zero).';
       next = me ? 'When it is safe, press Release. The targets are locked until then.'
         : op == null ? 'To release it, take the operator role, then press Release.' : `The operator (session ${op}) can release it.`;
+    } else if (robot === 'fault') {
+      level = 'bad';
+      headline = `Robot fault: the robot holds (${faultText(this.lastFault && this.lastFault.cause === fault ? this.lastFault : { cause: fault })}).`;
+      next = me ? 'Check the robot; press Release to acknowledge once its measurement is good again.'
+        : op == null ? 'To acknowledge it, take the operator role, then press Release.' : `The operator (session ${op}) can acknowledge it with Release.`;
     } else if (robot === 'holding') {
       level = 'warn';
       if (me) {
@@ -651,14 +717,17 @@ class App {
       headline = 'The robot follows its targets.';
       next = 'Take the operator role to drag the yellow targets.';
     }
-    return { conn: c.state, role, robot, lease, operator: op, headline, next, level, holds: this.watchdogHolds };
+    const backend = this.backend, measured = live && !!s.robot?.measured;
+    const health = !live ? 'unknown' : fault ? 'fault' : measured ? 'ok' : 'open loop';
+    return { conn: c.state, role, robot, lease, operator: op, headline, next, level, holds: this.watchdogHolds,
+      backend, health, fault };
   }
 
   /** Draws the status everywhere it is shown (at 4 Hz and on every change of role or link). */
   renderStatus(force = false) {
     const st = this.status(), s = this.state;
     this.shownStatus = st;
-    const key = `${st.conn}|${st.role}|${st.robot}|${st.lease}|${st.operator}|${st.headline}|${st.holds}`;
+    const key = `${st.conn}|${st.role}|${st.robot}|${st.lease}|${st.operator}|${st.headline}|${st.holds}|${st.backend}|${st.health}`;
     const detailsOpen = !$('status-details').hidden;
     if (key === this.statusKey && !force && !detailsOpen) return;
     this.statusKey = key;
@@ -671,8 +740,18 @@ class App {
     badge.className = `badge ${st.role === 'operator' ? 'operator' : st.role === 'other' ? 'other' : ''}${lapsed ? ' lapsed' : ''}`;
     badge.textContent = st.role === 'offline' ? 'offline' : st.role === 'operator' ? (lapsed ? 'you are the operator · lease lapsed' : 'you are the operator')
       : st.role === 'other' ? `operator: session ${st.operator}${st.lease === 'lapsed' ? ' · lease lapsed' : ''}` : 'observer · no operator';
+    const rb = $('robot-badge');
+    rb.hidden = !st.backend;
+    if (st.backend) {
+      // "MuJoCo 2.2.2 physics, 4 substeps of 0.5 ms per tick" → "MuJoCo physics" (the whole name in the tooltip)
+      const short = st.backend.split(',')[0].replace(/\s+v?\d[\d.]*/g, '');
+      rb.textContent = `${short} · ${st.health === 'fault' ? `fault: ${st.fault.replace(/_/g, ' ')}` : st.health}`;
+      rb.className = `badge ${st.health === 'fault' ? 'robot-fault' : st.health === 'ok' ? 'robot-ok' : ''}`;
+      rb.title = `Robot backend: ${st.backend}. ` + (st.health === 'fault' ? `Fault: ${faultText(this.lastFault && this.lastFault.cause === st.fault ? this.lastFault : { cause: st.fault })}; the robot holds until Release acknowledges it.`
+        : st.health === 'ok' ? 'Its measurement is good; the loop closes on it.' : st.health === 'open loop' ? 'It measures nothing: the loop runs on its own integration.' : '');
+    }
     const wd = $('conn-watchdog');
-    wd.textContent = st.robot === 'unknown' ? '—' : `${st.robot === 'holding' ? 'robot holds' : st.robot === 'estop' ? 'e-stop' : 'robot follows'} · ${st.holds} hold${st.holds === 1 ? '' : 's'} since this page connected`;
+    wd.textContent = st.robot === 'unknown' ? '—' : `${st.robot === 'holding' ? 'robot holds' : st.robot === 'estop' ? 'e-stop' : st.robot === 'fault' ? 'robot fault' : 'robot follows'} · ${st.holds} hold${st.holds === 1 ? '' : 's'} since this page connected`;
     wd.className = st.robot === 'holding' ? 'warn' : '';
     // The E-STOP is armed only when this page can reach the controller.
     const estop = $('btn-estop');
@@ -719,7 +798,14 @@ class App {
   installTestHook() {
     const app = this;
     window.capstack = Object.freeze({
-      ready: () => !!(app.model && app.state && app.view.capsuleCount() > 0),
+      ready: () => !!(app.model && app.state && app.view.stateApplied),
+      /** The robot's visual meshes (web/src/robot_meshes.js): counts, what is drawn (meshes,
+       *  vertices) in the solid and the ghost. */
+      robotMeshes: () => app.view.robot.stats(),
+      /** The commanded robot's ghost: drawn, its largest link offset from the measured robot [m]. */
+      ghost: () => ({ drawn: app.view.ghostDrawn, offset: app.view.ghostOffset, meshes: app.view.robot.ghostShown }),
+      /** The page's forward kinematics of the last frame's q against its link poses [m]. */
+      fkError: () => app.view.fkError(),
       capsuleCount: () => app.view.capsuleCount(),
       pairLineCount: () => app.view.pairCount,
       canvasStats: () => app.view.canvasStats(),
@@ -827,6 +913,13 @@ function viewOptions(q) {
     alpha: q.get('alpha') === '1',
     continuous: q.get('continuous') === '1',
   };
+}
+
+/** A robot_fault event in words: "tracking error at arm_left_2_joint (31.2 mrad)". */
+function faultText(ev) {
+  const cause = String(ev.cause || 'fault').replace(/_/g, ' ');
+  if (!ev.joint) return cause;
+  return `${cause} at ${ev.joint}${Number.isFinite(ev.value) ? ` (${ev.cause === 'tracking_error' ? `${(ev.value * 1e3).toFixed(1)} mrad` : `${ev.value.toFixed(3)} rad`})` : ''}`;
 }
 
 function round(x) { return Math.round(x * 1e5) / 1e5; }

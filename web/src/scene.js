@@ -14,6 +14,8 @@ import { distanceColor, NEUTRAL } from './colors.js';
 import { solidMaterial, lineMaterial, floorGrid, unitCapsuleGeometry, unitBoxGeometry, SolidBatch, LineBatch } from './batches.js';
 import { ResolutionGovernor } from './resolution.js';
 import { pairLabel, cm } from './names.js';
+import { RobotMeshes } from './robot_meshes.js';
+import { linkPoses } from './kinematics.js';
 
 const Y = new THREE.Vector3(0, 1, 0);
 const MAX_SKELETON_JOINTS = 64;
@@ -28,6 +30,7 @@ const FRAME_RGB = [[1, 0.3, 0.3], [0.3, 1, 0.4], [0.35, 0.55, 1]];
 const ORIGIN = [0, 0, 0], WORLD_AXES = [[0.25, 0, 0], [0, 0.25, 0], [0, 0, 0.25]];
 const TARGET_RADIUS = 0.018;
 const LOCKED_COLOR = lin(0x9aa3ad);
+const GHOST_COLOR = lin(0x8fdcff);
 const DISTANCE_LABELS = 3; // the nearest pairs labelled with their distance (option "distances")
 const LABEL_GAP = 2; // px between labels moved apart
 const STACKED_PX = 48; // targets closer than this on screen share one gizmo (the focused one's)
@@ -132,6 +135,15 @@ export class SceneView extends EventTarget {
     this.tooltip.hidden = true;
     container.appendChild(this.tooltip);
 
+    // The robot's visual meshes (robot_meshes.js) and the commanded robot's ghost.
+    this.robot = new RobotMeshes(this.scene, opts.base || '', { onChange: () => this.invalidate(), onNote: opts.onNote });
+    this.showCapsules = true;
+    this.showGhost = true;
+    this.ghostPoses = [];
+    this.ghostQ = null;
+    this.ghostDrawn = false;
+    this.ghostOffset = 0; // largest distance between a ghost link and its measured pose [m]
+
     this.buildSkeleton();
     this.resize();
     new ResizeObserver(() => this.resize()).observe(container);
@@ -147,11 +159,39 @@ export class SceneView extends EventTarget {
     this.rgb = [0, 0, 0];
   }
 
+  /** The default view (made for the bundled humanoid's chest), or, for a robot elsewhere or of
+   *  another size, the same direction framing its capsules (fitFrame). */
   resetCamera() {
     this.camera.position.set(1.6, -1.15, 1.5);
     this.orbit.target.set(0.15, 0, 1.0);
+    const f = this.frameFit;
+    if (f) {
+      const d = this.tmpFit || (this.tmpFit = new THREE.Vector3());
+      d.subVectors(this.camera.position, this.orbit.target).normalize();
+      this.orbit.target.set(f[0], f[1], f[2]);
+      this.camera.position.copy(this.orbit.target).addScaledVector(d, f[3]);
+    }
     this.orbit.update();
     this.invalidate();
+  }
+
+  /** Once per model, from the first frame's capsules: where the default view would not frame the
+   *  robot (its centre 25 cm or more from the default target, or a size far from the bundled
+   *  robot's), the view is fitted to it. */
+  fitFrame(caps) {
+    if (this.fitted || !caps.length) return;
+    this.fitted = true;
+    const lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
+    for (const c of caps) for (let e = 0; e < 2; e++) for (let k = 0; k < 3; k++) {
+      lo[k] = Math.min(lo[k], c[3 * e + k] - c[6]); hi[k] = Math.max(hi[k], c[3 * e + k] + c[6]);
+    }
+    const ctr = [0, 1, 2].map((k) => (lo[k] + hi[k]) / 2);
+    const radius = Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) / 2;
+    const off = Math.hypot(ctr[0] - 0.15, ctr[1], ctr[2] - 1.0);
+    if (off < 0.25 && radius > 0.5 && radius < 1.2) return;
+    const dist = Math.max(0.4, radius / Math.sin((this.camera.fov / 2) * Math.PI / 180)) * 0.95;
+    this.frameFit = [ctr[0], ctr[1], ctr[2], dist];
+    this.resetCamera();
   }
 
   /** Dynamic resolution (resolution.js): called about once a second with the frame rate (renders
@@ -200,6 +240,10 @@ export class SceneView extends EventTarget {
       this.pairA[p.index] = this.capsuleIndex.get(p.a) ?? -1;
       this.pairB[p.index] = p.b == null ? -1 : (this.capsuleIndex.get(p.b) ?? -1);
     }
+    const linkIndex = new Map(model.links.map((l, i) => [l.name, i]));
+    this.capsuleLink = Int32Array.from(model.capsules, (c) => linkIndex.get(c.link) ?? 0);
+    this.robot.setModel(model);
+    if (this.fittedRobot !== model.robot) { this.fittedRobot = model.robot; this.fitted = false; this.frameFit = null; }
     if (samePools) return; // only parameters changed: the pools stay
     this.disposeModelObjects();
     const n = model.capsules.length;
@@ -207,7 +251,8 @@ export class SceneView extends EventTarget {
     this.capsuleBand = new Float32Array(n);
     const slots = model.object_capacity || 0;
 
-    this.solids = new SolidBatch(this.capsuleGeom, this.solidMat, n + slots + 2 * MAX_TARGET_HANDLES);
+    // capsules, the ghost's capsules (a robot without visual meshes), objects, targets
+    this.solids = new SolidBatch(this.capsuleGeom, this.solidMat, 2 * n + slots + 2 * MAX_TARGET_HANDLES);
     this.solids.mesh.renderOrder = 1;
     this.boxes = new SolidBatch(this.boxGeom, this.solidMat, Math.max(1, slots));
     this.boxes.mesh.renderOrder = 1;
@@ -320,10 +365,15 @@ export class SceneView extends EventTarget {
         color.setRGB(NEUTRAL[0] + (rgb[0] - NEUTRAL[0]) * w, NEUTRAL[1] + (rgb[1] - NEUTRAL[1]) * w,
           NEUTRAL[2] + (rgb[2] - NEUTRAL[2]) * w);
       }
+      if (!this.showCapsules) continue;
       solids.add(a, q, r, r, r, r > 0 ? len / 2 / r : 0, color.r, color.g, color.b, 0.42);
       lines.add(c, 0, c, 3, AXIS_COLOR.r, AXIS_COLOR.g, AXIS_COLOR.b, 0.35);
     }
-    this.drawnCapsules = n;
+    this.drawnCapsules = this.showCapsules ? n : 0;
+    this.fitFrame(caps);
+    this.stateApplied = true;
+    this.robot.pose(s.links || []);
+    this.applyGhost(s);
 
     this.frameOffset = lines.n;
     this.frameCount = 0;
@@ -333,6 +383,81 @@ export class SceneView extends EventTarget {
     this.lineBase = lines.n;
     this.updateTargets(s.targets || {});
     this.updateSkeleton(s.skeleton || null);
+  }
+
+  /** The commanded robot as a ghost, while the backend measures: at the command this frame's
+   *  measurement answers (the previous tick's q_commanded = q − robot.tracking; docs/dashboard.md),
+   *  drawn with the visual meshes, or as capsules for a robot without any. */
+  applyGhost(s) {
+    const r = s.robot;
+    let q = null;
+    if (this.showGhost && r && r.measured && s.q) {
+      if (Array.isArray(r.tracking) && r.tracking.length === s.q.length) {
+        const g = this.ghostQ && this.ghostQ.length === s.q.length ? this.ghostQ : (this.ghostQ = new Float64Array(s.q.length));
+        for (let i = 0; i < g.length; i++) g[i] = s.q[i] - r.tracking[i];
+        q = g;
+      } else q = s.q_commanded || null;
+    }
+    const poses = this.ghostPoses;
+    if (!q || !linkPoses(this.model, q, poses)) {
+      this.ghostDrawn = false;
+      this.robot.poseGhost(null);
+      return;
+    }
+    this.ghostDrawn = true;
+    let off = 0;
+    const links = s.links || [];
+    for (let i = 0; i < links.length && i < poses.length; i++) {
+      off = Math.max(off, Math.hypot(poses[i][0] - links[i][0], poses[i][1] - links[i][1], poses[i][2] - links[i][2]));
+    }
+    this.ghostOffset = off;
+    if (this.robot.hasGeometry()) { this.robot.poseGhost(poses); return; }
+    this.robot.poseGhost(null);
+    if (!this.showCapsules) return;
+    // capsules: a and b of the model (link frame) at the ghost's link poses
+    const solids = this.solids, a = this.tmpV, b = this.tmpV2, q4 = this.tmpQ, m = this.model.capsules;
+    const w = this.tmpW || (this.tmpW = new THREE.Vector3());
+    for (let i = 0; i < m.length; i++) {
+      const p = poses[this.capsuleLink[i]], c = m[i];
+      q4.set(p[3], p[4], p[5], p[6]);
+      a.set(c.a[0], c.a[1], c.a[2]).applyQuaternion(q4).add(w.set(p[0], p[1], p[2]));
+      b.set(c.b[0], c.b[1], c.b[2]).applyQuaternion(q4).add(w);
+      w.subVectors(b, a);
+      const len = w.length();
+      if (len > 1e-9) w.multiplyScalar(1 / len); else w.set(0, 1, 0);
+      q4.setFromUnitVectors(Y, w);
+      a.add(b).multiplyScalar(0.5);
+      solids.add(a, q4, c.radius, c.radius, c.radius, c.radius > 0 ? len / 2 / c.radius : 0, GHOST_COLOR.r, GHOST_COLOR.g, GHOST_COLOR.b, 0.16);
+    }
+  }
+
+  setShowCapsules(on) {
+    this.showCapsules = on;
+    this.invalidate();
+    if (this.lastState && this.solids) this.applyState(this.lastState);
+  }
+
+  setShowMeshes(on) {
+    this.robot.setVisible(on);
+    if (this.lastState && this.solids) this.applyState(this.lastState);
+  }
+
+  setShowGhost(on) {
+    this.showGhost = on;
+    this.invalidate();
+    if (this.lastState && this.solids) this.applyState(this.lastState);
+  }
+
+  /** Largest |FK(q) − links| over the links of the last frame [m] (the dashboard's own forward
+   *  kinematics against the server's; for the tests). */
+  fkError() {
+    const s = this.lastState;
+    if (!s || !this.model) return null;
+    const poses = [];
+    if (!linkPoses(this.model, s.q, poses)) return null;
+    let e = 0;
+    for (let i = 0; i < poses.length; i++) for (let k = 0; k < 3; k++) e = Math.max(e, Math.abs(poses[i][k] - s.links[i][k]));
+    return e;
   }
 
   /** Keeps the draw slots of the DISTANCE_LABELS smallest distances (insertion into a tiny list). */
