@@ -8,7 +8,9 @@
 #      web/prepare.sh, docker/stage.sh — into a temporary tree; the runtime packages it derives exist;
 #   4. the server starts from that tree through the image's entrypoint (with a token), answers
 #      /healthz with the tool the image's HEALTHCHECK uses, and the demo client (the compose demo
-#      service's command) drives the robot through the public API for a while (docker/check_demo.py).
+#      service's command) drives the robot through the public API for a while (docker/check_demo.py);
+#   5. with CAPSTACK_ROBOT=mujoco (compose passes it to the server) the entrypoint starts the server
+#      on the MuJoCo backend, whose state frames are measured; an unknown value is refused.
 # When a Docker engine is available (`docker info` works) it also builds both images and runs the
 # healthcheck in a container.
 #   docker/check.sh [SECONDS]      (default 25 s of demo)
@@ -33,6 +35,10 @@ grep -q "127.0.0.1:8080:8080" <<<"$config" || fail "the server port is not publi
 if (unset CAPSTACK_TOKEN; docker-compose -f docker/docker-compose.yml config -q) 2>/dev/null; then
   fail "compose accepts a missing CAPSTACK_TOKEN"
 fi
+grep -q "CAPSTACK_ROBOT: kinematic" <<<"$(unset CAPSTACK_ROBOT; docker-compose -f docker/docker-compose.yml config)" ||
+  fail "the server's robot backend is not kinematic by default"
+grep -q "CAPSTACK_ROBOT: mujoco" <<<"$(CAPSTACK_ROBOT=mujoco docker-compose -f docker/docker-compose.yml config)" ||
+  fail "CAPSTACK_ROBOT=mujoco does not reach the server"
 
 step "Dockerfile COPY sources"
 ignored=()
@@ -125,6 +131,21 @@ if [ "$demo" = 1 ]; then
   kill "$demo_pid"; wait "$demo_pid" 2>/dev/null || true; demo_pid=""
 fi
 kill "$server_pid"; wait "$server_pid" || fail "the server did not exit cleanly"; server_pid=""
+
+step "the server on MuJoCo through the entrypoint (CAPSTACK_ROBOT=mujoco)"
+CAPSTACK_ROBOT=mujoco CAPSTACK_BIND=127.0.0.1 CAPSTACK_PORT="$port" "$tree/capstack/entrypoint.sh" > "$tree/server-mujoco.log" 2>&1 &
+server_pid=$!
+for _ in $(seq 1 120); do
+  curl -fsS "http://127.0.0.1:$port/healthz" >/dev/null 2>&1 && break
+  kill -0 "$server_pid" 2>/dev/null || { cat "$tree/server-mujoco.log"; fail "the MuJoCo server exited"; }
+  sleep 0.5
+done
+sleep 1
+grep -q '"name":"MuJoCo' <<<"$(curl -fsS "http://127.0.0.1:$port/api/model")" || { cat "$tree/server-mujoco.log"; fail "the backend is not MuJoCo"; }
+grep -q '"measured":true' <<<"$(curl -fsS "http://127.0.0.1:$port/api/state")" || fail "the MuJoCo robot does not measure"
+kill "$server_pid"; wait "$server_pid" || fail "the MuJoCo server did not exit cleanly"; server_pid=""
+grep -q "must be kinematic or mujoco" <<<"$(CAPSTACK_ROBOT=nonsense "$tree/capstack/entrypoint.sh" 2>&1 || true)" ||
+  fail "the entrypoint accepts an unknown CAPSTACK_ROBOT"
 
 if docker info >/dev/null 2>&1; then
   step "Docker engine found: building the images"

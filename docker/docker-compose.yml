@@ -6,6 +6,8 @@
 # The operator token comes from the environment (CAPSTACK_TOKEN, e.g. in docker/.env); the demo
 # client holds the operator role with it — give it back in the dashboard by stopping the demo
 # (docker compose stop demo), then take the role in the browser with the same token.
+# CAPSTACK_ROBOT=mujoco runs the robot as a MuJoCo physics simulation (the loop closes on its
+# measured joints; the dashboard shows the commanded robot as a ghost); kinematic is the default.
 services:
   server:
     build:
@@ -15,6 +17,7 @@ services:
     image: capstack:latest
     environment:
       CAPSTACK_TOKEN: ${CAPSTACK_TOKEN:?set CAPSTACK_TOKEN (e.g. in docker/.env) to the operator token}
+      CAPSTACK_ROBOT: ${CAPSTACK_ROBOT:-kinematic}
     ports:
       - "127.0.0.1:${CAPSTACK_HOST_PORT:-8080}:8080"
     restart: unless-stopped
