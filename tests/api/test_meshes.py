@@ -21,10 +21,19 @@ ERD = os.path.abspath(os.path.join(ROOT, "..", "shared", "models", "example-robo
 CONTENT_TYPES = {"stl": "model/stl", "dae": "model/vnd.collada+xml", "obj": "model/obj"}
 
 
+# The skeleton section maps the retargeting onto the robot's links (the default names the bundled
+# robot's links, which these robots do not have).
+SKELETON = {"ur5_robot.urdf": ("base_link", "ee_link", ["shoulder_link", "forearm_link", "wrist_3_link"]),
+            "panda.urdf": ("panda_link0", "panda_hand", ["panda_link1", "panda_link4", "panda_link7"])}
+
+
 def robot_scenario(urdf):
     """A scenario for a robot of example-robot-data (capsules fitted at load), in a temp file."""
+    torso, head, arm = SKELETON[os.path.basename(urdf)]
+    side = dict(zip(["shoulder", "elbow", "wrist"], arm))
     doc = {"format": "capstack.scenario/1", "name": os.path.basename(urdf).split(".")[0],
            "robot": {"urdf": urdf, "packages": {"example-robot-data": ERD}},
+           "skeleton": {"links": {"torso": torso, "head": head, "left": side, "right": side}},
            "stack": [[{"name": "joint_limits", "type": "joint_limits"}], [{"name": "collision", "type": "collision"}]]}
     f = tempfile.NamedTemporaryFile("w", suffix=".json", delete=False)
     json.dump(doc, f)

@@ -48,7 +48,8 @@ test('MuJoCo backend: backend health, commanded ghost, tracking error per joint'
       await new Promise((r) => setTimeout(r, 50));
     }
     await moving;
-    assert.ok(offset > 1e-4, `ghost offset while moving ${offset} m`);
+    // MuJoCo's position servos track within a few 1e-5 rad: the offset is small, but 10× the FK error bound
+    assert.ok(offset > 1e-5, `ghost offset while moving ${offset} m`);
     assert.ok(offset < 0.05, `ghost offset while moving ${offset} m (within the tracking bound)`);
     const plots = await hook(page, 'plots');
     assert.ok(plots.track.series.length >= 1 && plots.track.series.length <= 4, JSON.stringify(plots.track));

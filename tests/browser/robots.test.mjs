@@ -13,11 +13,20 @@ import { openDashboard, until, root, artifacts } from './server.mjs';
 const ERD = path.resolve(root, '../shared/models/example-robot-data');
 const skip = fs.existsSync(ERD) ? false : `${ERD} is absent (../shared test data)`;
 
+// The skeleton section maps the retargeting onto the robot's links (the default names the bundled robot's).
+const SKELETON = {
+  'ur5_robot.urdf': ['base_link', 'ee_link', ['shoulder_link', 'forearm_link', 'wrist_3_link']],
+  'panda.urdf': ['panda_link0', 'panda_hand', ['panda_link1', 'panda_link4', 'panda_link7']],
+};
+
 function scenario(urdf) {
   const file = path.join(fs.mkdtempSync(path.join(os.tmpdir(), 'capstack-robot-')), 'scenario.json');
+  const [torso, head, [shoulder, elbow, wrist]] = SKELETON[path.basename(urdf)];
+  const side = { shoulder, elbow, wrist };
   fs.writeFileSync(file, JSON.stringify({
     format: 'capstack.scenario/1', name: path.basename(urdf).split('.')[0],
     robot: { urdf: path.join(ERD, 'robots', urdf), packages: { 'example-robot-data': ERD } },
+    skeleton: { links: { torso, head, left: side, right: side } },
     stack: [[{ name: 'joint_limits', type: 'joint_limits' }], [{ name: 'collision', type: 'collision' }]],
   }));
   return file;
