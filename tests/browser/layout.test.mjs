@@ -75,6 +75,7 @@ function layoutProblems() {
   // 2. The plots fit their row; the distance plot's reference lines are inside its plot area.
   const row = document.querySelector('.plots').getBoundingClientRect();
   for (const c of document.querySelectorAll('.plot')) {
+    if (c.parentElement.hidden) continue; // the tracking-error plot: only while the backend measures
     const r = c.getBoundingClientRect();
     if (!inside(r, row) || !inside(r, c.parentElement.getBoundingClientRect())) problems.push(`${c.id} does not fit its row: ${JSON.stringify(r)} vs ${JSON.stringify(row)}`);
   }
