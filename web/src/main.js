@@ -741,7 +741,9 @@ class App {
     badge.textContent = st.role === 'offline' ? 'offline' : st.role === 'operator' ? (lapsed ? 'you are the operator · lease lapsed' : 'you are the operator')
       : st.role === 'other' ? `operator: session ${st.operator}${st.lease === 'lapsed' ? ' · lease lapsed' : ''}` : 'observer · no operator';
     const rb = $('robot-badge');
-    rb.hidden = !st.backend;
+    // Only for a measuring backend: the kinematic one has no health to report (and the badge would
+    // wrap the top bar at 1280 px, moving the view under a touch drag: layout.test.mjs, test 4).
+    rb.hidden = !st.backend || st.health === 'open loop';
     if (st.backend) {
       // "MuJoCo 2.2.2 physics, 4 substeps of 0.5 ms per tick" → "MuJoCo physics" (the whole name in the tooltip)
       const short = st.backend.split(',')[0].replace(/\s+v?\d[\d.]*/g, '');
