@@ -13,6 +13,7 @@
 #include "record/recorder.hpp"
 #include "robot/backend.hpp"
 
+#include "capstack/scenario/robot_init.hpp"
 #include "capstack/scenario/scenario.hpp"
 
 #include <boost/asio/io_context.hpp>
@@ -26,6 +27,7 @@
 #include <chrono>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <memory>
@@ -98,16 +100,37 @@ int main(int argc, char** argv) {
       std::printf("  TLS: certificate %s\n", options.tls_cert.c_str());
     }
     if (tls) std::printf("  TLS certificate SHA-256 fingerprint: %s\n", certificateFingerprint(tls_cert).c_str());
-    const scenario::Scenario scenario = scenario::loadScenario(options.scenario);
+    // --urdf: the scenario capstack-init would write, generated in memory (same loader from there).
+    std::vector<std::string> init_notes;
+    const scenario::Scenario scenario = [&] {
+      if (options.urdf.empty()) return scenario::loadScenario(options.scenario);
+      scenario::InitOptions init;
+      init.srdf = options.srdf;
+      init.capsules = options.capsules;
+      init.tips = options.tips;
+      init.group_state = options.group_state;
+      for (const auto& [name, dir] : options.packages) init.packages[name] = dir;
+      const scenario::InitResult made = scenario::initScenario(options.urdf, init);
+      init_notes = made.notes;
+      std::string tips;
+      for (const auto& t : made.tips) tips += (tips.empty() ? "" : ", ") + t;
+      init_notes.insert(init_notes.begin(), "generated scenario: pose tasks on " + (tips.empty() ? std::string("no tip") : tips) + " (" +
+                                                made.tips_from + "), home " + made.home_from);
+      const std::string virtual_path = (std::filesystem::path(options.urdf).parent_path() /
+                                        (std::filesystem::path(options.urdf).stem().string() + ".scenario.json (generated)")).string();
+      return scenario::parseScenario(made.scenario, virtual_path);
+    }();
     auto controller = scenario::buildController(scenario);
     const auto& cm = controller->collisions();
-    std::printf("capstack-server: scenario '%s' (%s)\n", scenario.name.c_str(), options.scenario.c_str());
+    std::printf("capstack-server: scenario '%s' (%s)\n", scenario.name.c_str(),
+                options.urdf.empty() ? options.scenario.c_str() : ("generated from " + options.urdf).c_str());
     std::printf("  robot '%s': %d joints, %zu links, %zu capsules\n", scenario.model.name.c_str(), scenario.model.nq,
                 scenario.model.links.size(), cm.capsules().size());
     std::printf("  collision pairs: %d self, %d object (%zu object slots)\n", cm.selfPairCount(),
                 cm.pairCount() - cm.selfPairCount(), cm.objects().size());
     for (int l = 0; l < controller->stack().levelCount(); ++l)
       for (const auto& t : controller->stack().level(l)) std::printf("  stack level %d: %s (%s)\n", l, t->name().c_str(), t->kind());
+    for (const auto& n : init_notes) std::printf("  note: %s\n", n.c_str());
     for (const auto& n : scenario.notes)  // a note that is a warning says so itself
       std::printf("  %s%s\n", n.starts_with("warning: ") ? "" : "note: ", n.c_str());
 
@@ -129,7 +152,7 @@ int main(int argc, char** argv) {
       lo.recorder = recorder.get();
       std::printf("  recording accepted input streams to %s\n", options.record.c_str());
     }
-    const BackendConfig backend = loadBackendConfig(options.scenario);
+    const BackendConfig backend = options.urdf.empty() ? loadBackendConfig(options.scenario) : BackendConfig{};
     const std::string backend_name = options.backend.empty() ? backend.backend : options.backend;
     std::unique_ptr<Robot> robot = makeRobot(backend_name, backend, *controller, 1.0 / options.rate);
     lo.measurement = backend.limits;
@@ -150,7 +173,8 @@ int main(int argc, char** argv) {
     ControlLoop loop(scenario, std::move(controller), std::move(robot), lo, metrics);
 
     // Marker perception: cameras and the object map from the scenario (docs/markers.md).
-    const perception::PerceptionConfig perception = perception::loadPerceptionConfig(options.scenario, scenario.model);
+    const perception::PerceptionConfig perception =
+        options.urdf.empty() ? perception::loadPerceptionConfig(options.scenario, scenario.model) : perception::PerceptionConfig{};
     loop.setPerception(&perception);
     std::unique_ptr<MarkerWorker> markers;
     std::unique_ptr<CameraCapture> capture;

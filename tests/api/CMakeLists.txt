@@ -38,3 +38,6 @@ capstack_api_tests(SCRIPT test_motion_quality.py PREFIX Motion TIMEOUT 240
 capstack_api_tests(SCRIPT test_tls.py PREFIX Tls TIMEOUT 120 GROUPS SelfSigned Files)
 # Robot backends: the MuJoCo physics behind the server, closed-loop state and robot faults.
 capstack_api_tests(SCRIPT test_robot_backend.py PREFIX Robot GROUPS Mujoco MujocoFault)
+# Bring your own robot: capstack-init and capstack-server --urdf on the shipped Panda and UR5
+# (../shared; skipped when absent) and on the bundled robot.
+capstack_api_tests(SCRIPT test_robots.py PREFIX Robots TIMEOUT 120 GROUPS Panda Ur5 Bundled)

@@ -5,6 +5,7 @@
 #include "capstack/collision/srdf.hpp"
 #include "capstack/model/joint_locking.hpp"
 #include "capstack/scenario/json_values.hpp"
+#include "capstack/scenario/robot_init.hpp"
 #include "capstack/scenario/task_factory.hpp"
 
 #include <cstdio>
@@ -52,6 +53,50 @@ void applyAccelerationLimits(const json& j, model::RobotModel& m, const std::str
     if (i < 0) throw std::invalid_argument(where + ": unknown joint '" + joint + "'");
     m.a_max[i] = positive(value, where + "." + joint);
   }
+}
+
+// The "skeleton" section: given, its links must be the model's (the field named); absent, the
+// defaults when the model has their links, else mapped onto two arm chains, else disabled.
+void setUpSkeleton(const json& doc, Scenario& s) {
+  const model::RobotModel& m = s.model;
+  auto& r = s.skeleton.retarget;
+  auto fields = [&]() {
+    return std::vector<std::pair<std::string, const std::string*>>{
+        {"torso", &r.torso_link},          {"head", &r.head_link},          {"left.shoulder", &r.left.shoulder},
+        {"left.elbow", &r.left.elbow},     {"left.wrist", &r.left.wrist},   {"right.shoulder", &r.right.shoulder},
+        {"right.elbow", &r.right.elbow},   {"right.wrist", &r.right.wrist}};
+  };
+  if (doc.contains("skeleton")) {
+    if (doc["skeleton"].is_null() || doc["skeleton"] == false) {
+      s.skeleton.enabled = false;
+      s.skeleton.disabled_reason = "the scenario's skeleton section is " + doc["skeleton"].dump();
+      return;
+    }
+    s.skeleton = parseSkeletonSetup(doc["skeleton"], s.skeleton, "skeleton");
+    if (!s.skeleton.enabled) return;
+    for (const auto& [field, link] : fields())
+      if (m.linkIndex(*link) < 0) throw std::invalid_argument("skeleton.links." + field + ": unknown link '" + *link + "'");
+    return;
+  }
+  bool defaults_fit = true;
+  for (const auto& [field, link] : fields()) defaults_fit = defaults_fit && m.linkIndex(*link) >= 0;
+  if (defaults_fit) return;
+  std::vector<std::string> tips;
+  for (const auto& t : detectChainTips(m)) tips.push_back(t.link);
+  const SkeletonMapping mapped = mapSkeletonOntoChains(m, tips, s.home);
+  if (mapped.links) {
+    r.torso_link = mapped.links->torso_link;
+    r.head_link = mapped.links->head_link;
+    r.left = mapped.links->left;
+    r.right = mapped.links->right;
+    s.notes.push_back("skeleton: no section; mapped onto the arms ending at '" + mapped.left_tip + "' (left) and '" +
+                      mapped.right_tip + "' (right), torso '" + r.torso_link + "' (needs a multi_point task '" +
+                      s.skeleton.task + "')");
+    return;
+  }
+  s.skeleton.enabled = false;
+  s.skeleton.disabled_reason = "no skeleton section, and " + mapped.reason;
+  s.notes.push_back("skeleton: disabled (" + s.skeleton.disabled_reason + ")");
 }
 
 std::string resolve(const std::string& base_dir, const std::string& rel) {
@@ -110,7 +155,23 @@ Scenario parseScenario(const json& doc, const std::string& path) {
         packages[pkg] = resolve(base, dir.get<std::string>());
       }
     }
-    s.model = model::loadUrdfFile(resolve(base, string(robot, "urdf", "robot")), packages);
+    if (robot.contains("package_path")) {  // ROS_PACKAGE_PATH-style, after robot.packages
+      if (!robot["package_path"].is_array()) throw fail("robot.package_path: expected [directory, ...]");
+      std::vector<std::string> dirs;
+      for (const json& d : robot["package_path"]) {
+        if (!d.is_string()) throw fail("robot.package_path: expected [directory, ...]");
+        const std::string dir = resolve(base, d.get<std::string>());
+        if (!fs::is_directory(dir)) throw fail("robot.package_path: '" + d.get<std::string>() + "' is not a directory");
+        dirs.push_back(dir);
+      }
+      packages = packagesFromSearchPath(dirs, packages);
+    }
+    if (!robot.contains("urdf")) throw fail("robot.urdf: missing (the robot's URDF file)");
+    try {
+      s.model = model::loadUrdfFile(resolve(base, string(robot, "urdf", "robot")), packages);
+    } catch (const model::ModelError& e) {
+      throw fail(std::string("robot.urdf: ") + e.what());
+    }
     if (robot.contains("acceleration_limits"))
       applyAccelerationLimits(robot["acceleration_limits"], s.model, "robot.acceleration_limits");
     // robot.locked_joints {joint: value} / robot.active_joints [joint, ...] (the others locked at home).
@@ -148,7 +209,13 @@ Scenario parseScenario(const json& doc, const std::string& path) {
       s.collision.capsules = std::move(derived.capsules);
       s.notes = std::move(derived.notes);
     }
-    if (robot.contains("srdf")) s.collision.disabled = collision::loadSrdfDisabledPairs(resolve(base, string(robot, "srdf", "robot")));
+    if (robot.contains("srdf")) {
+      try {
+        s.collision.disabled = collision::loadSrdfDisabledPairs(resolve(base, string(robot, "srdf", "robot")));
+      } catch (const model::ModelError& e) {
+        throw fail(std::string("robot.srdf: ") + e.what());
+      }
+    }
 
     const json& col = doc.value("collision", json::object());
     s.collision.self_defaults = pairParams(col.value("self", json()), s.collision.self_defaults, "collision.self");
@@ -174,6 +241,30 @@ Scenario parseScenario(const json& doc, const std::string& path) {
         s.home[i] = number(value, "home." + joint);
       }
     }
+    // robot.generate_pairs: true or {"samples": N}: disabled pairs generated at load (MoveIt's
+    // rules, collision/pair_generation.hpp) added to the SRDF's.
+    if (robot.contains("generate_pairs")) {
+      const json& g = robot["generate_pairs"];
+      collision::PairGenerationOptions gen;
+      gen.home_distance = s.collision.self_defaults.d_s;
+      bool on = true;
+      if (g.is_boolean()) on = g.get<bool>();
+      else if (g.is_object()) {
+        for (const auto& [k, v] : g.items())
+          if (k != "samples") throw fail("robot.generate_pairs." + k + ": unknown field (samples)");
+        if (g.contains("samples")) {
+          if (!g["samples"].is_number_integer() || g["samples"].get<long long>() < 0 || g["samples"].get<long long>() > 1000000)
+            throw fail("robot.generate_pairs.samples: expected an integer in [0, 1000000]");
+          gen.samples = g["samples"].get<int>();
+        }
+      } else throw fail("robot.generate_pairs: expected true, false or {\"samples\": N}");
+      if (on) {
+        const auto generated = collision::generateDisabledPairs(s.model, s.collision.capsules, s.home, gen);
+        s.collision.disabled.insert(s.collision.disabled.end(), generated.begin(), generated.end());
+        s.notes.push_back("disabled pairs: " + std::to_string(generated.size()) + " generated over " + std::to_string(gen.samples) +
+                          " samples (robot.generate_pairs)");
+      }
+    }
     // Pairs the collision constraint violates from the first tick: named, as a warning (docs/robots.md).
     for (const collision::PairAtHome& p :
          collision::pairsInsideAtHome(s.model, s.collision.capsules, s.collision.disabled, s.home, s.collision.self_defaults.d_s)) {
@@ -190,7 +281,7 @@ Scenario parseScenario(const json& doc, const std::string& path) {
       if (!doc["objects"].is_array()) throw fail("objects: expected an array");
       s.objects = doc["objects"];
     }
-    if (doc.contains("skeleton")) s.skeleton = parseSkeletonSetup(doc["skeleton"], s.skeleton, "skeleton");
+    setUpSkeleton(doc, s);
     return s;
   } catch (const std::invalid_argument& e) {
     throw fail(e.what());

@@ -40,10 +40,14 @@ void arm(const json& j, retargeting::RobotArmLinks& links, const std::string& wh
 }  // namespace
 
 SkeletonSetup parseSkeletonSetup(const json& j, SkeletonSetup s, const std::string& where) {
-  onlyKeys(j, {"task", "gaze_task", "yield", "reference", "min_confidence", "filter", "max_jump", "reach_fraction", "scaling",
+  onlyKeys(j, {"enabled", "task", "gaze_task", "yield", "reference", "min_confidence", "filter", "max_jump", "reach_fraction", "scaling",
                "median_window", "max_velocity", "links", "sources", "outliers", "straight_arm"},
            where);
   auto& r = s.retarget;
+  if (j.contains("enabled")) {
+    s.enabled = boolOr(j, "enabled", true, where);
+    s.disabled_reason = s.enabled ? "" : where + ".enabled is false";
+  }
   if (j.contains("task")) s.task = string(j, "task", where);
   if (j.contains("gaze_task")) s.gaze_task = j["gaze_task"].is_null() ? std::string() : string(j, "gaze_task", where);
   if (j.contains("yield")) {
@@ -155,7 +159,9 @@ json toJson(const SkeletonSetup& s) {
     sources[name] = j;
   }
   auto armJson = [](const retargeting::RobotArmLinks& a) { return json{{"shoulder", a.shoulder}, {"elbow", a.elbow}, {"wrist", a.wrist}}; };
-  return {{"task", s.task},
+  return {{"enabled", s.enabled},
+          {"disabled_reason", s.enabled ? json(nullptr) : json(s.disabled_reason)},
+          {"task", s.task},
           {"gaze_task", s.gaze_task.empty() ? json(nullptr) : json(s.gaze_task)},
           {"yield", s.yield},
           {"reference", s.relative_to_current ? "current" : "home"},

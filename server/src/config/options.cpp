@@ -38,6 +38,23 @@ double parseNumber(const std::string& what, const std::string& text) {
 void set(ServerOptions& o, const std::string& key, const std::string& value) {
   const std::string what = "--" + key;
   if (key == "scenario") o.scenario = value;
+  else if (key == "urdf" || key == "srdf" || key == "capsules" || key == "group-state") {
+    if (value.empty()) throw std::invalid_argument(what + ": expected a " + (key == "group-state" ? "name" : "file name"));
+    (key == "urdf" ? o.urdf : key == "srdf" ? o.srdf : key == "capsules" ? o.capsules : o.group_state) = value;
+  } else if (key == "tips") {
+    o.tips.clear();
+    for (std::size_t at = 0; at <= value.size();) {
+      const std::size_t comma = std::min(value.find(',', at), value.size());
+      if (comma == at) throw std::invalid_argument(what + ": expected LINK[,LINK...], got '" + value + "'");
+      o.tips.push_back(value.substr(at, comma - at));
+      at = comma + 1;
+    }
+  } else if (key == "package") {
+    const std::size_t eq = value.find('=');
+    if (eq == std::string::npos || eq == 0 || eq + 1 == value.size())
+      throw std::invalid_argument(what + ": expected NAME=DIR, got '" + value + "'");
+    o.packages.emplace_back(value.substr(0, eq), value.substr(eq + 1));
+  }
   else if (key == "bind") o.bind = value;
   else if (key == "port") {
     const double p = parseNumber(what, value);
@@ -143,7 +160,7 @@ void loadConfig(ServerOptions& o, const std::string& path) {
     if (key == "allow-origins" || key == "allow-origin") {
       if (!v.is_array()) throw std::invalid_argument("config key '" + k + "': expected an array of strings");
       for (const auto& item : v) set(o, "allow-origin", scalarText(k, item));
-    } else if (key == "scenario" || key == "web-root" || key == "tls-cert" || key == "tls-key" || key == "state-dir") {
+    } else if (key == "scenario" || key == "urdf" || key == "srdf" || key == "capsules" || key == "web-root" || key == "tls-cert" || key == "tls-key" || key == "state-dir") {
       // Relative paths in the config file are relative to the file.
       fs::path p = scalarText(k, v);
       set(o, key, (p.is_relative() ? base / p : p).string());
@@ -157,7 +174,8 @@ void loadConfig(ServerOptions& o, const std::string& path) {
 
 std::string usage(const char* argv0) {
   return std::string("usage: ") + argv0 +
-         " [--config FILE] [--scenario FILE] [--bind ADDR] [--port N] [--rate HZ] [--stream-rate HZ]\n"
+         " [--config FILE] [--scenario FILE | --urdf FILE [--srdf FILE] [--capsules FILE] [--tips LINK,LINK]\n"
+         "       [--group-state NAME] [--package NAME=DIR]...] [--bind ADDR] [--port N] [--rate HZ] [--stream-rate HZ]\n"
          "       [--token TOKEN] [--allow-origin ORIGIN]... [--web-root DIR] [--max-message-bytes N]\n"
          "       [--lease-timeout S] [--max-commands-per-second N] [--max-queued-messages N] [--io-threads N]\n"
          "       [--spin-us N] [--slice-us N] [--realtime-priority P] [--control-cpu auto|none|N]\n"
@@ -204,11 +222,14 @@ ServerOptions parseOptions(int argc, char** argv, bool& help) {
     set(o, k, v);
   }
   const fs::path source = CAPSTACK_SOURCE_DIR;
-  if (o.scenario.empty()) o.scenario = (source / "models/reemh/scenario.json").string();
+  if (!o.urdf.empty() && !o.scenario.empty()) throw std::invalid_argument("--urdf: not together with --scenario");
+  if (o.urdf.empty() && (!o.srdf.empty() || !o.capsules.empty() || !o.tips.empty() || !o.group_state.empty() || !o.packages.empty()))
+    throw std::invalid_argument("--srdf, --capsules, --tips, --group-state and --package go with --urdf");
+  if (o.scenario.empty() && o.urdf.empty()) o.scenario = (source / "models/reemh/scenario.json").string();
   if (o.web_root.empty()) o.web_root = fs::is_directory(source / "web/dist") ? (source / "web/dist").string() : (source / "web").string();
   // A relative path that does not exist from the working directory is taken from the source tree.
   for (std::string* p : {&o.scenario, &o.web_root})
-    if (fs::path(*p).is_relative() && !fs::exists(*p) && fs::exists(source / *p)) *p = (source / *p).string();
+    if (!p->empty() && fs::path(*p).is_relative() && !fs::exists(*p) && fs::exists(source / *p)) *p = (source / *p).string();
   if (o.stream_rate > o.rate) throw std::invalid_argument("--stream-rate must not exceed --rate");
   if (o.tls_self_signed && (!o.tls_cert.empty() || !o.tls_key.empty()))
     throw std::invalid_argument("--tls-self-signed: not together with --tls-cert/--tls-key");

@@ -4,12 +4,18 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace capstack::server {
 
 struct ServerOptions {
   std::string scenario;  // default: <source dir>/models/reemh/scenario.json
+  // --urdf FILE [--srdf FILE] [--capsules FILE] [--tips L,L] [--group-state NAME] [--package NAME=DIR]...: a scenario
+  // generated in memory as capstack-init writes it (docs/robots.md), instead of --scenario.
+  std::string urdf, srdf, capsules, group_state;
+  std::vector<std::string> tips;
+  std::vector<std::pair<std::string, std::string>> packages;
   std::string bind = "127.0.0.1";
   std::uint16_t port = 8080;  // 0: any free port (printed)
   double rate = 500.0;        // control rate [Hz]

@@ -229,8 +229,12 @@ void ControlLoop::rebuildModelDocument() {
   json joints = json::array();
   for (int i = 0; i < m.nq; ++i) {
     auto lim = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+    // "continuous": a continuous joint has no position limits (lower/upper null), by its URDF type.
+    const model::JointType type = m.joints[static_cast<std::size_t>(m.q_joint[static_cast<std::size_t>(i)])].type;
     joints.push_back({{"name", m.q_names[static_cast<std::size_t>(i)]},
                       {"index", i},
+                      {"type", type == model::JointType::Prismatic ? "prismatic" : type == model::JointType::Continuous ? "continuous" : "revolute"},
+                      {"continuous", type == model::JointType::Continuous},
                       {"lower", lim(m.q_lower[i])},
                       {"upper", lim(m.q_upper[i])},
                       {"velocity", lim(m.v_max[i])},

@@ -25,7 +25,7 @@ std::string formatList() { return "mediapipe_pose, coco17, body25, kinect_v2, jo
 }  // namespace
 
 SkeletonDriver::SkeletonDriver(const scenario::SkeletonSetup& setup, const model::RobotModel& model, const Eigen::VectorXd& home)
-    : setup_(setup), retargeter_(std::make_unique<rt::Retargeter>(model, setup.retarget)), home_kin_(model) {
+    : setup_(setup), retargeter_(setup.enabled ? std::make_unique<rt::Retargeter>(model, setup.retarget) : nullptr), home_kin_(model) {
   kinematics::forwardKinematics(model, home_kin_, home);
   snap_.source.reserve(64);
   points_.reserve(protocol::kMaxSkeletonPoints);
@@ -116,7 +116,12 @@ int SkeletonDriver::armOfLink(const model::RobotModel& model, int link) const {
   return -1;
 }
 
+void SkeletonDriver::requireEnabled() const {
+  if (!retargeter_) fail("skeleton_disabled", "skeleton teleoperation is disabled for this scenario: " + setup_.disabled_reason);
+}
+
 json SkeletonDriver::frame(const protocol::SkeletonFrame& f, double received, double now, controller::Controller& c) {
+  requireEnabled();
   const bool named = f.format == "joints";
   const auto format = rt::skeletonFormatFromName(f.format);
   if (!named && !format) fail("invalid_field", "format: unknown skeleton format '" + f.format + "' (" + formatList() + ")");
@@ -260,6 +265,7 @@ void SkeletonDriver::yieldTasks(controller::Controller& c, const rt::RetargetOut
 }
 
 json SkeletonDriver::calibrate(const std::string& mode, double now) {
+  requireEnabled();
   if (mode == "median") {
     retargeter_->reset();
     tpose_.reset();
@@ -286,8 +292,10 @@ json SkeletonDriver::configure(const json& params, const model::RobotModel& mode
   std::unique_ptr<rt::Retargeter> r;
   try {
     next = scenario::parseSkeletonSetup(params, setup_, "params");
-    r = std::make_unique<rt::Retargeter>(model, next.retarget);
-    if (tpose_) r->calibrateTPose(*tpose_);
+    if (next.enabled) {
+      r = std::make_unique<rt::Retargeter>(model, next.retarget);
+      if (tpose_) r->calibrateTPose(*tpose_);
+    }
   } catch (const std::invalid_argument& e) {
     fail("invalid_argument", e.what());
   }
@@ -302,9 +310,11 @@ void SkeletonDriver::clear(controller::Controller& c) {
     for (const char* name : kTargetNames)
       if (const int p = task->findPoint(name); p >= 0) task->clearTarget(p);
   yieldTasks(c, nullptr);
-  const bool calibrated = retargeter_->calibrated();
-  retargeter_->reset();
-  if (calibrated && tpose_) retargeter_->calibrateTPose(*tpose_);
+  if (retargeter_) {
+    const bool calibrated = retargeter_->calibrated();
+    retargeter_->reset();
+    if (calibrated && tpose_) retargeter_->calibrateTPose(*tpose_);
+  }
   last_pose_.reset();
   gate_before_ = {};
   snap_.frames = 0;

@@ -28,7 +28,8 @@ struct SkeletonError {
 
 class SkeletonDriver {
  public:
-  // Throws std::invalid_argument when the setup names unknown links.
+  // Throws std::invalid_argument when the setup names unknown links. A disabled setup
+  // (setup.enabled false) refuses frames and calibration with "skeleton_disabled".
   // `home`: the configuration "reference": "home" targets are relative to.
   SkeletonDriver(const scenario::SkeletonSetup& setup, const model::RobotModel& model, const Eigen::VectorXd& home);
 
@@ -71,6 +72,7 @@ class SkeletonDriver {
   // like the operator's; without (clear), or for other links, it holds where it is.
   void yieldTasks(controller::Controller& c, const retargeting::RetargetOutput* out) const;
   void resolveArmLinks(const model::RobotModel& model);
+  void requireEnabled() const;  // throws SkeletonError "skeleton_disabled" without a retargeter
   void gateEvents(const nlohmann::json& dropped_targets);
   int armOfLink(const model::RobotModel& model, int link) const;
 

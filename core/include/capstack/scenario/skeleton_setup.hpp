@@ -19,6 +19,10 @@ struct SkeletonSource {
 };
 
 struct SkeletonSetup {
+  // false: skeleton commands are refused with `disabled_reason` (a robot without two arms the
+  // section can be mapped onto, or "enabled": false).
+  bool enabled = true;
+  std::string disabled_reason;
   // The multi_point task the targets drive; its points named left_elbow, left_wrist, right_elbow,
   // right_wrist (any subset) get the targets. It should sit below the collision level.
   std::string task = "skeleton";
