@@ -131,7 +131,7 @@ class RobotCase(unittest.TestCase):
             await asyncio.sleep(0.05)
         frames = c.log[n0:]
         # A skeleton frame is refused on a robot the skeleton cannot be mapped onto.
-        e = await c.call({"type": "skeleton_frame", "id": "sk", "format": "joints", "points": [[0, 0, 1]], "joints": ["nose"]})
+        e = await c.call({"type": "skeleton_frame", "id": "sk", "format": "joints", "joints": {"nose": [0, 0, 1]}})
         self.assertEqual((e["type"], e["code"]), ("error", "skeleton_disabled"), e)
         await c.close()
         return frames

@@ -272,10 +272,7 @@ InitResult initScenario(const std::string& urdf_path, const InitOptions& o) {
     r.scenario["skeleton"] = {{"task", "skeleton"},
                               {"yield", {sk.left_tip, sk.right_tip}},
                               {"links", {{"torso", c.torso_link}, {"head", c.head_link}, {"left", arm(c.left)}, {"right", arm(c.right)}}}};
-  } else {
-    r.scenario["skeleton"] = {{"enabled", false}};
-    r.notes.push_back("skeleton: disabled: " + sk.reason);
-  }
+  }  // else no section: the loader disables it, saying why
   return r;
 }
 
