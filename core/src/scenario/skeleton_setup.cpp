@@ -40,13 +40,15 @@ void arm(const json& j, retargeting::RobotArmLinks& links, const std::string& wh
 }  // namespace
 
 SkeletonSetup parseSkeletonSetup(const json& j, SkeletonSetup s, const std::string& where) {
-  onlyKeys(j, {"enabled", "task", "gaze_task", "yield", "reference", "min_confidence", "filter", "max_jump", "reach_fraction", "scaling",
+  onlyKeys(j, {"enabled", "disabled_reason", "task", "gaze_task", "yield", "reference", "min_confidence", "filter", "max_jump", "reach_fraction", "scaling",
                "median_window", "max_velocity", "links", "sources", "outliers", "straight_arm"},
            where);
   auto& r = s.retarget;
-  if (j.contains("enabled")) {
+  if (j.contains("enabled")) {  // disabled_reason (as toJson writes it) is informational
     s.enabled = boolOr(j, "enabled", true, where);
-    s.disabled_reason = s.enabled ? "" : where + ".enabled is false";
+    s.disabled_reason = s.enabled ? ""
+                        : j.contains("disabled_reason") && j["disabled_reason"].is_string() ? j["disabled_reason"].get<std::string>()
+                                                                                           : where + ".enabled is false";
   }
   if (j.contains("task")) s.task = string(j, "task", where);
   if (j.contains("gaze_task")) s.gaze_task = j["gaze_task"].is_null() ? std::string() : string(j, "gaze_task", where);
