@@ -4,7 +4,7 @@ capstack-server --urdf starts on the same scenario generated in memory; a self-c
 (the tip's pose task pulled into the robot's own base) over the WebSocket, every state frame
 checked from its own numbers: min over enabled self pairs of d - d_s >= -1 mm with d computed
 here from the streamed capsules (tests/api/test_motion_quality.py's geometry), and every joint
-inside its /api/model limits. FK against KDL is tests/unit/robots_test.cpp (SharedRobots.*).
+inside its /api/model limits. FK against KDL is tests/unit/robots_test.cpp (RobotInitShared.*).
 
 The Panda and UR5 of ../shared/models/example-robot-data; those classes skip when it is absent.
 RobotsBundledTest runs on the bundled robot (skeleton mapped, continuous-joint report, errors).

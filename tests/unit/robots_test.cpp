@@ -231,7 +231,7 @@ void expectFkEqualsKdl(const model::RobotModel& m, const std::string& urdf, cons
 
 }  // namespace
 
-TEST(SharedRobots, PandaScenarioFromUrdfAndSrdf) {
+TEST(RobotInitShared, PandaScenarioFromUrdfAndSrdf) {
   CAPSTACK_REQUIRE_SHARED(erd, "models/example-robot-data");
   const std::string urdf = erd + "/robots/panda_description/urdf/panda.urdf";
   scenario::InitOptions o;
@@ -260,7 +260,7 @@ TEST(SharedRobots, PandaScenarioFromUrdfAndSrdf) {
   EXPECT_GT(g.collision.disabled.size(), 10u);
 }
 
-TEST(SharedRobots, Ur5ScenarioFromUrdf) {
+TEST(RobotInitShared, Ur5ScenarioFromUrdf) {
   CAPSTACK_REQUIRE_SHARED(erd, "models/example-robot-data");
   const std::string urdf = erd + "/robots/ur_description/urdf/ur5_robot.urdf";
   scenario::InitOptions o;
