@@ -45,3 +45,6 @@ capstack_api_tests(SCRIPT test_robot_backend.py PREFIX Robot GROUPS Mujoco Mujoc
 # The robot's drawable geometry: link kinematics, visual elements and the mesh route (the UR5 and the
 # Panda of ../shared are skipped when absent).
 capstack_api_tests(SCRIPT test_meshes.py PREFIX Meshes TIMEOUT 120 GROUPS Bundled Robots)
+# Bring your own robot: capstack-init and capstack-server --urdf on the shipped Panda and UR5
+# (../shared; skipped when absent) and on the bundled robot.
+capstack_api_tests(SCRIPT test_robots.py PREFIX Robots TIMEOUT 120 GROUPS Panda Ur5 Bundled)
