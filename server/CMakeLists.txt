@@ -14,7 +14,8 @@ find_library(MUJOCO_LIBRARY mujoco REQUIRED)
 add_library(capstack_mujoco INTERFACE)
 target_include_directories(capstack_mujoco SYSTEM INTERFACE ${MUJOCO_INCLUDE_DIR})
 target_link_libraries(capstack_mujoco INTERFACE ${MUJOCO_LIBRARY})
-add_library(capstack_robot STATIC src/robot/backend.cpp src/robot/measurement_check.cpp src/robot/mjcf_writer.cpp src/robot/mujoco_robot.cpp)
+add_library(capstack_robot STATIC src/robot/backend.cpp src/robot/measurement_check.cpp src/robot/mjcf_writer.cpp src/robot/mujoco_robot.cpp
+  src/robot/driver_protocol.cpp src/robot/driver_robot.cpp)
 target_include_directories(capstack_robot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(capstack_robot PUBLIC capstack_core capstack_mujoco PRIVATE capstack_warnings)
 
@@ -30,6 +31,7 @@ add_executable(capstack-server
   src/net/listener.cpp
   src/net/http_session.cpp
   src/net/websocket_session.cpp
+  src/net/driver_session.cpp
   src/net/static_files.cpp
   src/net/tls.cpp
   src/foxglove/channels.cpp
@@ -42,7 +44,7 @@ add_executable(capstack-server
 # GCC's middle end reports -Wnull-dereference inside inlined Asio code, where system-header
 # suppression does not reach; our own code keeps the warning through the other TUs.
 set_source_files_properties(src/main.cpp src/net/hub.cpp src/net/listener.cpp src/net/http_session.cpp
-  src/net/websocket_session.cpp src/foxglove/session.cpp bench/server_bench.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)
+  src/net/websocket_session.cpp src/net/driver_session.cpp src/foxglove/session.cpp bench/server_bench.cpp PROPERTIES COMPILE_OPTIONS -Wno-null-dereference)
 find_package(OpenSSL REQUIRED)  # HTTPS/WSS (Debian's libssl-dev)
 target_link_libraries(capstack-server PRIVATE capstack_server_protocol capstack_robot capstack_core capstack_perception capstack_warnings Boost::headers
   OpenSSL::SSL OpenSSL::Crypto Threads::Threads)

@@ -129,10 +129,22 @@ int main(int argc, char** argv) {
       lo.recorder = recorder.get();
       std::printf("  recording accepted input streams to %s\n", options.record.c_str());
     }
-    const BackendConfig backend = loadBackendConfig(options.scenario);
+    BackendConfig backend = loadBackendConfig(options.scenario);
     const std::string backend_name = options.backend.empty() ? backend.backend : options.backend;
+    if (options.driver_token_set) backend.driver.token = options.driver_token;
+    if (options.measurement_timeout > 0.0) backend.measurement_timeout = options.measurement_timeout;
     std::unique_ptr<Robot> robot = makeRobot(backend_name, backend, *controller, 1.0 / options.rate);
     lo.measurement = backend.limits;
+    lo.measurement_timeout = backend.measurement_timeout;
+    std::shared_ptr<DriverLink> driver_link;
+    if (const auto* d = dynamic_cast<const DriverRobot*>(robot.get())) {
+      driver_link = d->link();
+      std::printf("  driver backend: WebSocket /ws, subprotocol capstack.driver.v1; measurement timeout %.0f ms; driver token %s\n",
+                  backend.measurement_timeout * 1e3, backend.driver.token.empty() ? "not required" : "required");
+      if (backend.driver.token.empty())
+        std::printf("  warning: any client may connect as the robot's driver: set robot.driver.token or --driver-token\n");
+      std::printf("  the robot holds until a driver connects and release_estop acknowledges it (docs/driver.md)\n");
+    }
     if (!options.write_mjcf.empty()) {
       const auto* mj = dynamic_cast<const MujocoRobot*>(robot.get());
       if (mj == nullptr) throw std::invalid_argument("--write-mjcf: needs the mujoco backend (--backend mujoco)");
@@ -173,6 +185,7 @@ int main(int argc, char** argv) {
     // may hold the last reference to a session, whose destructor unregisters from the hub.
     Hub hub(loop, metrics, options);
     hub.setMarkers(markers.get());
+    hub.setDriver(driver_link);
     net::io_context ioc(options.io_threads);
     // Declared after the io_context: stops the publisher (which posts to the sessions' strands)
     // before the context goes, also when startup fails after the publisher has started.

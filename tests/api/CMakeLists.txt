@@ -38,3 +38,5 @@ capstack_api_tests(SCRIPT test_motion_quality.py PREFIX Motion TIMEOUT 240
 capstack_api_tests(SCRIPT test_tls.py PREFIX Tls TIMEOUT 120 GROUPS SelfSigned Files)
 # Robot backends: the MuJoCo physics behind the server, closed-loop state and robot faults.
 capstack_api_tests(SCRIPT test_robot_backend.py PREFIX Robot GROUPS Mujoco MujocoFault)
+# The driver backend with the reference driver clients/driver.py (docs/driver.md).
+capstack_api_tests(SCRIPT test_driver.py PREFIX Driver TIMEOUT 120 GROUPS Handshake Streaming Silence BadFrames)

@@ -18,6 +18,7 @@
 #include <fstream>
 #include <map>
 #include <random>
+#include <variant>
 
 using namespace capstack;
 using namespace capstack::server;
@@ -489,5 +490,73 @@ TEST(MujocoBackend, ClosedLoopWristThroughAStaticSphere) {
   expectGood(r);
   if (!kSanitized) {
     EXPECT_LT(r.min_margin, 0.01) << "the wrist must actually press against the obstacle";
+  }
+}
+
+// The remaining static obstacles of the motion-quality drives: a capsule and a box, the left
+// wrist driven through each at 1 m/s feed-forward. MuJoCo's capsule–box distance is its own
+// approximation (within 2 mm of the exact one, ContactDistancesAgreeWithCapstack): the box's
+// margin is checked by capstack's exact distance on MuJoCo's body poses as well.
+TEST(MujocoBackend, ClosedLoopWristThroughACapsuleAndABox) {
+  struct Case {
+    const char* name;
+    geometry::Shape shape;
+    Eigen::Isometry3d X;
+  };
+  Eigen::Isometry3d box = Eigen::Isometry3d::Identity();
+  box.translation() = Eigen::Vector3d(0.7637, 0.3583, 1.0895);
+  box.linear() = Eigen::AngleAxisd(M_PI / 4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  Eigen::Isometry3d capsule = Eigen::Isometry3d::Identity();
+  capsule.translation() = Eigen::Vector3d(0.76, 0.36, 1.05);
+  const Case cases[] = {{"capsule", geometry::Capsule{0.05, 0.4}, capsule}, {"box", geometry::Box{{0.1, 0.3, 0.3}}, box}};
+  for (const Case& cs : cases) {
+    auto c = demo();
+    auto robot = mujoco(*c);
+    auto& left = test::frameTask(*c, "left_wrist");
+    c->collisions().setObject("obstacle", cs.shape, cs.X);
+    const Eigen::Vector3d behind = cs.X.translation() + Eigen::Vector3d(0.2, 0.0, 0.0);
+    const auto r = drive(*c, *robot, driveSeconds(3.0), [&](double) { left.setTargetPosition(behind, Eigen::Vector3d(1.0, 0.0, 0.0)); },
+                         (std::string("left wrist through a static ") + cs.name).c_str(), std::string("mujoco_through_") + cs.name + ".csv");
+    const bool approximate = std::holds_alternative<geometry::Box>(cs.shape);
+    EXPECT_TRUE(r.finite);
+    EXPECT_EQ(r.protected_contacts, 0) << cs.name;
+    EXPECT_LT(r.tracking_p99, kTrackingP99) << cs.name;
+    EXPECT_LE(r.effort_ratio, 1.0) << cs.name;
+    EXPECT_GE(r.min_margin, approximate ? -3e-3 : -1e-3) << cs.name << ": min d - d_s by MuJoCo's contacts";
+    // The exact distances at the simulated configuration (the controller's, set from MuJoCo's qpos).
+    double exact = 1e9;
+    auto& cm = c->collisions();
+    for (int p = 0; p < cm.pairCount(); ++p)
+      if (cm.pairs()[static_cast<std::size_t>(p)].isObjectPair() && cm.isLive(p))
+        exact = std::min(exact, cm.evaluate(p).distance - cm.params(p).d_s);
+    EXPECT_GE(exact, -1e-3) << cs.name << ": d - d_s at the end, capstack's exact distance of the measured configuration";
+    if (!kSanitized) {
+      EXPECT_LT(r.min_margin, 0.01) << cs.name << ": the wrist must actually press against the obstacle";
+    }
+  }
+}
+
+// An obstacle moving as a MuJoCo mocap body: a sphere at 0.5 m/s towards the resting right
+// wrist, stopping 5 cm past it (tests/unit/motion_quality_test.cpp, SphereMovingTowardsTheArm;
+// Knese 2014, Fig. 6.11, with the obstacle's velocity term).
+TEST(MujocoBackend, ClosedLoopSphereMovingTowardsTheArm) {
+  auto c = demo();
+  auto robot = mujoco(*c);
+  auto& right = test::frameTask(*c, "right_wrist");
+  c->tick(kDt);
+  const Eigen::Vector3d rest = right.current().translation();
+  right.setTargetPosition(rest);
+  const Eigen::Vector3d from = rest + Eigen::Vector3d(0.0, -0.6, 0.0), stop = rest + Eigen::Vector3d(0.0, 0.05, 0.0);
+  const double speed = 0.5;
+  const auto r = drive(*c, *robot, driveSeconds(3.0), [&](double t) {
+    const double travel = std::min(speed * t, (stop - from).norm());
+    const bool moving = speed * t < (stop - from).norm();
+    Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+    X.translation() = from + travel * Eigen::Vector3d::UnitY();
+    c->collisions().setObject("ball", geometry::Sphere{0.05}, X, moving ? Eigen::Vector3d(0.0, speed, 0.0) : Eigen::Vector3d::Zero());
+  }, "sphere at 0.5 m/s towards the right arm", "mujoco_moving_sphere.csv");
+  expectGood(r);
+  if (!kSanitized) {
+    EXPECT_LT(r.min_margin, 0.05) << "the ball must actually come close";
   }
 }

@@ -109,8 +109,16 @@ void set(ServerOptions& o, const std::string& key, const std::string& value) {
     else throw std::invalid_argument(what + ": true or false (or the flag alone)");
   }
   else if (key == "backend") {
-    if (value != "kinematic" && value != "mujoco") throw std::invalid_argument(what + ": must be kinematic or mujoco, got '" + value + "'");
+    if (value != "kinematic" && value != "mujoco" && value != "driver")
+      throw std::invalid_argument(what + ": must be kinematic, mujoco or driver, got '" + value + "'");
     o.backend = value;
+  } else if (key == "driver-token") {
+    o.driver_token = value;
+    o.driver_token_set = true;
+  } else if (key == "measurement-timeout") {
+    const double v = parseNumber(what, value);
+    if (!(v > 0.0 && v <= 10.0)) throw std::invalid_argument(what + ": must be in (0, 10] seconds");
+    o.measurement_timeout = v;
   } else if (key == "write-mjcf") {
     if (value.empty()) throw std::invalid_argument(what + ": expected a file name");
     o.write_mjcf = value;
@@ -164,7 +172,8 @@ std::string usage(const char* argv0) {
          "       [--publisher-cpu control|others] [--record FILE]\n"
          "       [--max-image-bytes N] [--camera DEVICE|FILE] [--camera-name NAME]\n"
          "       [--tls-cert FILE --tls-key FILE | --tls-self-signed [--state-dir DIR]]\n"
-         "       [--backend kinematic|mujoco] [--write-mjcf FILE]\n"
+         "       [--backend kinematic|mujoco|driver] [--write-mjcf FILE] [--driver-token TOKEN]\n"
+         "       [--measurement-timeout S]\n"
          "Flags also accept --flag=value. See docs/server.md.\n";
 }
 

@@ -42,8 +42,12 @@ struct ServerOptions {
   std::string state_dir;  // default: $XDG_STATE_HOME/capstack, else ~/.local/state/capstack
   bool tls() const { return tls_self_signed || !tls_cert.empty(); }
   // Robot backend (docs/configuration.md, "Robot backends"): empty = the scenario's robot.backend.
-  std::string backend;     // --backend kinematic|mujoco
+  std::string backend;     // --backend kinematic|mujoco|driver
   std::string write_mjcf;  // --write-mjcf FILE: the mujoco backend's generated MJCF
+  // The driver backend's token (docs/driver.md): overrides the scenario's robot.driver.token.
+  std::string driver_token;
+  bool driver_token_set = false;
+  double measurement_timeout = 0.0;  // --measurement-timeout [s]; 0: the scenario's (default 0.05)
 };
 
 // Throws std::invalid_argument with a message naming the flag or config key. Sets `help` for

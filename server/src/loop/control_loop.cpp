@@ -69,6 +69,7 @@ ControlLoop::ControlLoop(const scenario::Scenario& scenario, std::unique_ptr<con
   q_commanded_ = controller_->q();
   queue_.reserve(options_.queue_capacity);
   draining_.reserve(options_.queue_capacity);
+  robot_events_.reserve(256);
   summary_ = {{"scenario", scenario_.name},
               {"robot", controller_->model().name},
               {"joints", controller_->model().nq},
@@ -94,6 +95,7 @@ ControlLoop::~ControlLoop() { stop(); }
 
 void ControlLoop::start() {
   stop_ = false;
+  last_valid_measurement_ = Clock::now();
   running_ = true;
   thread_ = std::thread([this] {
     configureThread();
@@ -310,7 +312,7 @@ void ControlLoop::run() {
     checkLease(woke);
     checkObjects(woke);
     checkTracked(woke);
-    measureRobot();
+    measureRobot(woke);
     controller_->setHold(estop_ || watchdog_hold_ || robot_fault_ != nullptr);
     const auto& report = controller_->tick(period_);
     robot_->syncObjects(controller_->collisions());
@@ -371,23 +373,47 @@ void ControlLoop::run() {
 }
 
 // A bad measurement (not finite, outside the limits) never reaches the controller; a tracking
-// error does, so that the hold starts where the robot is. The first fault holds the robot until
-// release_estop acknowledges it.
-void ControlLoop::measureRobot() {
+// error does, so that the hold starts where the robot is. A measuring backend that delivers no
+// valid measurement for longer than the measurement timeout, or reports a fault of its own (a
+// driver disconnected, a driver's fault bit), holds the robot too. The first fault holds the
+// robot until release_estop acknowledges it, which it can only once the measurement is good again.
+void ControlLoop::measureRobot(Clock::time_point now) {
+  robot_->takeEvents(robot_events_);
+  for (auto& e : robot_events_) event(std::move(e));
+  robot_events_.clear();
   measured_ = robot_->read(q_measured_);
-  if (!measured_) return;
-  measurement_cause_ = measurement_check_.check(q_measured_, have_command_ ? &q_commanded_ : nullptr);
-  if (measurement_cause_ != nullptr && robot_fault_ == nullptr) {
-    robot_fault_ = measurement_cause_;
+  if (!robot_->measures() && !measured_) return;
+  const char* check = nullptr;
+  if (measured_) {
+    check = measurement_check_.check(q_measured_, have_command_ ? &q_commanded_ : nullptr);
+    const bool usable = check == nullptr || std::strcmp(check, "tracking_error") == 0;
+    if (usable) {
+      controller_->setMeasuredConfiguration(q_measured_);
+      last_valid_measurement_ = now;
+    }
+  }
+  const double age = toSeconds(now - last_valid_measurement_);
+  const char* own = robot_->measurementFault();
+  if (own != nullptr) measurement_cause_ = own;
+  else if (measured_) measurement_cause_ = check;
+  else if (age > options_.measurement_timeout) measurement_cause_ = "measurement_stale";
+  // else: no new measurement yet, within the timeout: the last one's verdict stands.
+  if (measurement_cause_ == nullptr || robot_fault_ != nullptr) return;
+  if (measurement_cause_ == check && check != nullptr) {
     const int j = measurement_check_.joint();
     const double v = measurement_check_.value();
-    event({{"event", "robot_fault"},
-           {"cause", robot_fault_},
-           {"joint", j >= 0 ? json(controller_->model().q_names[static_cast<std::size_t>(j)]) : json(nullptr)},
-           {"value", std::isfinite(v) ? json(v) : json(nullptr)}});
+    robotFault(check, j >= 0 ? json(controller_->model().q_names[static_cast<std::size_t>(j)]) : json(nullptr),
+               std::isfinite(v) ? json(v) : json(nullptr));
+  } else if (std::strcmp(measurement_cause_, "measurement_stale") == 0) {
+    robotFault(measurement_cause_, nullptr, age);  // value: seconds since the last valid measurement
+  } else {
+    robotFault(measurement_cause_, nullptr, nullptr);
   }
-  if (measurement_cause_ == nullptr || std::strcmp(measurement_cause_, "tracking_error") == 0)
-    controller_->setMeasuredConfiguration(q_measured_);
+}
+
+void ControlLoop::robotFault(const char* cause, const json& joint, const json& value) {
+  robot_fault_ = cause;
+  event({{"event", "robot_fault"}, {"cause", cause}, {"joint", joint}, {"value", value}});
 }
 
 void ControlLoop::applyCommands(Clock::time_point now) {

@@ -61,6 +61,9 @@ struct LoopOptions {
   std::string token;
   Recorder* recorder = nullptr;  // --record: accepted input-stream commands go here
   MeasurementLimits measurement;  // a measuring backend's bounds (robot.tracking_limit, ...)
+  // A measuring backend without a valid measurement for longer than this holds the robot
+  // (robot fault measurement_stale) [s]: robot.measurement_timeout, --measurement-timeout.
+  double measurement_timeout = 0.05;
 };
 
 class ControlLoop {
@@ -130,7 +133,8 @@ class ControlLoop {
   void lapse(const char* reason);
   void renew(Clock::time_point now);
   void holdTargets();
-  void measureRobot();
+  void measureRobot(Clock::time_point now);
+  void robotFault(const char* cause, const nlohmann::json& joint, const nlohmann::json& value);
   void fillSnapshot(Snapshot& s, double jitter);
   void sizeSnapshot(Snapshot& s);
   void rebuildModelDocument();
@@ -173,6 +177,8 @@ class ControlLoop {
   const char* robot_fault_ = nullptr;
   const char* measurement_cause_ = nullptr;  // the last measurement's, nullptr: good
   bool measured_ = false, have_command_ = false;
+  Clock::time_point last_valid_measurement_{};
+  std::vector<nlohmann::json> robot_events_;  // the backend's, taken each tick
 
   // Control-thread state.
   std::uint64_t operator_ = 0;

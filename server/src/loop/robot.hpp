@@ -7,8 +7,10 @@
 #include "capstack/collision/collision_matrix.hpp"
 
 #include <Eigen/Core>
+#include <nlohmann/json.hpp>
 
 #include <string>
+#include <vector>
 
 namespace capstack::server {
 
@@ -30,6 +32,15 @@ class Robot {
   virtual void syncObjects(const collision::CollisionMatrix& /*collisions*/) {}
   // The measured joint velocities of the last read(), when the backend measures them.
   virtual const Eigen::VectorXd* measuredVelocity() const { return nullptr; }
+  // True when read() delivers measurements: the loop then holds the robot when none came for
+  // longer than the measurement timeout (robot fault measurement_stale).
+  virtual bool measures() const { return false; }
+  // A measuring backend's own reason why its measurement cannot be trusted now (a static string,
+  // the robot fault's cause, e.g. "driver_disconnected"), nullptr: none.
+  virtual const char* measurementFault() const { return nullptr; }
+  // Events for the operators the backend has queued (control thread; must not wait). `into` is
+  // empty on entry.
+  virtual void takeEvents(std::vector<nlohmann::json>& /*into*/) {}
 };
 
 class SimulatedRobot final : public Robot {

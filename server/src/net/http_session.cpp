@@ -1,6 +1,7 @@
 #include "net/http_session.hpp"
 
 #include "foxglove/session.hpp"
+#include "net/driver_session.hpp"
 #include "net/static_files.hpp"
 #include "perception/marker_worker.hpp"
 #include "net/websocket_session.hpp"
@@ -142,7 +143,11 @@ void HttpSession::onRead(beast::error_code ec, std::size_t /*bytes*/) {
     if (hub_.shuttingDown())
       return send(textResponse(req, http::status::service_unavailable, "text/plain", "shutting down\n"));
     beast::get_lowest_layer(stream_).expires_never();
-    // The subprotocol chooses the protocol: Foxglove's when offered, else the native one.
+    // The subprotocol chooses the protocol: the robot driver's or Foxglove's when offered, else the native one.
+    if (offersDriverSubprotocol(req[http::field::sec_websocket_protocol])) {
+      std::make_shared<DriverSession>(std::move(stream_), hub_, hub_.driver())->run(parser_->release());
+      return;
+    }
     if (auto subprotocol = foxglove::chooseSubprotocol(req[http::field::sec_websocket_protocol])) {
       std::make_shared<foxglove::FoxgloveSession>(std::move(stream_), hub_, std::move(*subprotocol))->run(parser_->release());
       return;

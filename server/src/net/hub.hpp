@@ -24,6 +24,7 @@ namespace capstack::server {
 
 class Session;
 class MarkerWorker;
+class DriverLink;
 
 class Hub {
  public:
@@ -49,6 +50,9 @@ class Hub {
   // Camera images go here; null when the scenario has no perception.
   void setMarkers(MarkerWorker* worker) { markers_ = worker; }
   MarkerWorker* markers() const { return markers_; }
+  // The driver backend's link (docs/driver.md); null with another backend.
+  void setDriver(std::shared_ptr<DriverLink> link) { driver_ = std::move(link); }
+  const std::shared_ptr<DriverLink>& driver() const { return driver_; }
 
  private:
   void publish();
@@ -66,6 +70,7 @@ class Hub {
   std::thread publisher_;
   std::atomic<bool> stop_{false}, shutting_down_{false};
   MarkerWorker* markers_ = nullptr;
+  std::shared_ptr<DriverLink> driver_;
 };
 
 }  // namespace capstack::server

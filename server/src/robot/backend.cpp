@@ -60,8 +60,23 @@ BackendConfig loadBackendConfig(const std::string& scenario_path) {
   if (robot.contains("backend")) {
     if (!robot["backend"].is_string()) throw std::invalid_argument(scenario_path + ": robot.backend: expected a string");
     c.backend = robot["backend"].get<std::string>();
-    if (c.backend != "kinematic" && c.backend != "mujoco")
-      throw std::invalid_argument(scenario_path + ": robot.backend: unknown backend '" + c.backend + "' (kinematic, mujoco)");
+    if (!isBackendName(c.backend))
+      throw std::invalid_argument(scenario_path + ": robot.backend: unknown backend '" + c.backend + "' (" + kBackendNames + ")");
+  }
+  if (robot.contains("measurement_timeout")) {
+    const double v = number(robot["measurement_timeout"], scenario_path + ": robot.measurement_timeout");
+    if (!(v > 0.0 && v <= 10.0)) throw std::invalid_argument(scenario_path + ": robot.measurement_timeout: must be in (0, 10] s");
+    c.measurement_timeout = v;
+  }
+  if (robot.contains("driver")) {
+    const json& d = robot["driver"];
+    const std::string where = scenario_path + ": robot.driver";
+    if (!d.is_object()) throw std::invalid_argument(where + ": expected an object");
+    for (const auto& [key, value] : d.items()) {
+      if (key != "token") throw std::invalid_argument(where + ": unknown key '" + key + "' (token)");
+      if (!value.is_string()) throw std::invalid_argument(where + ".token: expected a string");
+      c.driver.token = value.get<std::string>();
+    }
   }
   for (const auto& [key, field] : {std::pair{"tracking_limit", &MeasurementLimits::tracking},
                                    std::pair{"limit_tolerance", &MeasurementLimits::limit_tolerance}}) {
@@ -76,6 +91,8 @@ BackendConfig loadBackendConfig(const std::string& scenario_path) {
   }
   return c;
 }
+
+bool isBackendName(const std::string& name) { return name == "kinematic" || name == "mujoco" || name == "driver"; }
 
 MujocoOptions mujocoOptions(const json& section, const model::RobotModel& model, const std::string& where) {
   static const char* const keys[] = {"timestep", "gravity", "kp", "kv", "effort", "armature", "bias_compensation", "inertia_feedforward", "detection_margin"};
@@ -131,7 +148,12 @@ std::unique_ptr<Robot> makeRobot(const std::string& backend, const BackendConfig
   if (backend == "mujoco")
     return std::make_unique<MujocoRobot>(controller.model(), controller.collisions(),
                                          mujocoOptions(config.mujoco, controller.model(), "robot.mujoco"), control_period, controller.q());
-  throw std::invalid_argument("unknown robot backend '" + backend + "' (kinematic, mujoco)");
+  if (backend == "driver") {
+    DriverConfig driver = config.driver;
+    driver.stale_timeout = config.measurement_timeout;
+    return std::make_unique<DriverRobot>(std::make_shared<DriverLink>(controller.model(), driver, 1.0 / control_period));
+  }
+  throw std::invalid_argument("unknown robot backend '" + backend + "' (" + kBackendNames + ")");
 }
 
 }  // namespace capstack::server

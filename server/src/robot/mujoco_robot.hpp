@@ -56,6 +56,7 @@ class MujocoRobot final : public Robot {
 
   std::string name() const override;
   bool simulated() const override { return true; }
+  bool measures() const override { return true; }
   bool read(Eigen::VectorXd& q) override;
   void write(const Eigen::VectorXd& q, const Eigen::VectorXd& qdot) override;
   void place(const Eigen::VectorXd& q) override;
