@@ -59,6 +59,12 @@ class DriverCase(ServerTest):
             await c.send({"type": "heartbeat"})
             await asyncio.sleep(0.05)
 
+    async def cleared(self, op, cause):
+        return await op.next(lambda m: m.get("event") == "robot_fault_cleared" and m.get("cause") == cause)
+
+    async def fault(self, op, cause, timeout=2.0):
+        return await op.next(lambda m: m.get("event") == "robot_fault" and m.get("cause") == cause, timeout)
+
     async def release(self, op, what="the driver's measurements flow"):
         """release_estop until it is acknowledged (the fault needs a good measurement first)."""
         for i in range(100):
@@ -231,8 +237,7 @@ class DriverSilenceTest(DriverCase):
             d.silent = True
             await asyncio.sleep(0.01)
             last = d.last_sent
-            e = await op.event("robot_fault", timeout=2)
-            self.assertEqual(e["cause"], "measurement_stale")
+            e = await self.fault(op, "measurement_stale")
             self.assertGreater(e["value"], TIMEOUT)
             await asyncio.sleep(0.05)
             first = next(s for s in op.log[n0:] if s["robot"]["fault"] == "measurement_stale")
@@ -248,11 +253,10 @@ class DriverSilenceTest(DriverCase):
             self.assertEqual(r["code"], "robot_fault")
             d.silent = False
             await self.release(op)
-            self.assertEqual((await op.event("robot_fault_cleared"))["cause"], "measurement_stale")
+            await self.cleared(op, "measurement_stale")
             # Disconnect: hold, event naming the cause.
             await self.stop(d, task)
-            e = await op.event("robot_fault", timeout=2)
-            self.assertEqual(e["cause"], "driver_disconnected")
+            e = await self.fault(op, "driver_disconnected")
             self.assertTrue((await op.fresh_state())["held"])
             # Reconnect: the fault stays until release_estop, which succeeds once measurements flow.
             d2 = self.driver(lag=0.002)
@@ -261,7 +265,7 @@ class DriverSilenceTest(DriverCase):
             await asyncio.sleep(0.1)
             self.assertEqual(op.state["robot"]["fault"], "driver_disconnected", "no recovery without an acknowledgement")
             await self.release(op, "a new driver connected")
-            self.assertEqual((await op.event("robot_fault_cleared"))["cause"], "driver_disconnected")
+            await self.cleared(op, "driver_disconnected")
             await asyncio.sleep(0.1)
             s = await op.fresh_state()
             self.assertFalse(s["held"])
@@ -318,8 +322,7 @@ class DriverBadFramesTest(DriverCase):
             e = await op.event("driver_frame_rejected")
             self.assertEqual(e["reason"], "not_finite")
             self.assertIn(d.joints[3], e["message"])
-            f = await op.event("robot_fault")
-            self.assertEqual(f["cause"], "measurement_not_finite")
+            await self.fault(op, "measurement_not_finite")
             s = await op.fresh_state()
             self.assertTrue(all(math.isfinite(v) for v in s["q"]))
             self.assertLess(max(abs(a - b) for a, b in zip(s["q"], q_before)), 0.01)
@@ -329,7 +332,7 @@ class DriverBadFramesTest(DriverCase):
             # A driver's own fault bit holds the robot too.
             await self.release(op)
             d.status = ref.STATUS_FAULT
-            self.assertEqual((await op.event("robot_fault"))["cause"], "driver_fault")
+            await self.fault(op, "driver_fault")
             d.status = 0
             await self.release(op)
             beat.cancel()

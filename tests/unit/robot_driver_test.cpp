@@ -191,6 +191,19 @@ TEST(DriverLink, ClaimDoorbellAndFaults) {
   link->measurements().publish();
   robot.read(q);
   EXPECT_STREQ(robot.measurementFault(), "measurement_not_finite");
+  // A non-finite measurement followed by a good one before the tick: the slot keeps only the
+  // good one, the fault is not lost.
+  link->measurements().back().finite = true;
+  link->measurements().publish();
+  robot.read(q);
+  EXPECT_EQ(robot.measurementFault(), nullptr);
+  link->measurements().back().finite = false;
+  link->measurements().publish();
+  link->markNotFinite();
+  link->measurements().back().finite = true;
+  link->measurements().publish();
+  ASSERT_TRUE(robot.read(q));
+  EXPECT_STREQ(robot.measurementFault(), "measurement_not_finite");
   link->release(12);  // not the holder: nothing changes
   EXPECT_EQ(link->holder(), 11u);
   link->release(11);

@@ -194,6 +194,7 @@ void DriverSession::handleMeasurement(std::string_view frame) {
   // A non-finite measurement still goes to the control loop, which holds the robot on it
   // (robot fault measurement_not_finite) without applying it.
   link_->measurements().publish();
+  if (!m.finite) link_->markNotFinite();
   ++measurements_;
   if (!m.finite)
     reject("not_finite", std::string("non-finite ") + bad_field +

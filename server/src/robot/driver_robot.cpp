@@ -86,13 +86,15 @@ void DriverLink::takeEvents(std::vector<nlohmann::json>& into) {
 DriverRobot::DriverRobot(std::shared_ptr<DriverLink> link) : link_(std::move(link)), qdot_(Eigen::VectorXd::Zero(link_->model().nq)) {}
 
 bool DriverRobot::read(Eigen::VectorXd& q) {
+  const bool not_finite = link_->takeNotFinite();
+  if (not_finite) finite_ = false;
   auto& slot = link_->measurements();
   if (!slot.take()) return false;
   const DriverMeasurement& m = slot.front();
   q = m.q;
   has_qdot_ = m.has_qdot;
   if (m.has_qdot) qdot_ = m.qdot;
-  finite_ = m.finite;
+  finite_ = m.finite && !not_finite;
   status_ = m.status;
   return true;
 }

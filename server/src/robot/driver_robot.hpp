@@ -69,6 +69,10 @@ class DriverLink {
   LatestSlot<DriverMeasurement>& measurements() { return measurements_; }
   LatestSlot<DriverCommand>& commands() { return commands_; }
   int doorbell() const { return doorbell_; }  // readable when a command was published
+  // A measurement with a non-finite number was published: remembered until the control thread
+  // takes it, so that a newer measurement in the slot cannot hide it.
+  void markNotFinite() { not_finite_.store(true, std::memory_order_release); }
+  bool takeNotFinite() { return not_finite_.exchange(false, std::memory_order_acq_rel); }
   void post(nlohmann::json event);
 
   // Control thread.
@@ -82,6 +86,7 @@ class DriverLink {
   double control_rate_;
   std::atomic<std::uint64_t> holder_{0};
   std::atomic<int> state_{static_cast<int>(State::NeverConnected)};
+  std::atomic<bool> not_finite_{false};
   LatestSlot<DriverMeasurement> measurements_;
   LatestSlot<DriverCommand> commands_;
   std::uint64_t command_sequence_ = 0;
