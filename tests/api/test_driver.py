@@ -157,7 +157,10 @@ class DriverHandshakeTest(DriverCase):
 class DriverStreamingTest(DriverCase):
     """500 Hz, 5 ms latency, 1 ms jitter, 2 ms lag, 1 % of commands and measurements dropped: the
     left wrist is driven through a sphere; the robot follows and keeps its margins (distances from
-    the streamed capsules, as test_motion_quality.py computes them)."""
+    the streamed capsules, as test_motion_quality.py computes them). The measurement timeout is
+    0.2 s here: the Python driver on a loaded 2-core machine stalls for more than 50 ms now and
+    then (DriverSilence checks the 50 ms deadline itself)."""
+    args = DriverCase.args + ("--measurement-timeout", "0.2")
 
     def test_steady_streaming(self):
         sphere = {"name": "obstacle", "position": [0.76, 0.36, 1.05], "velocity": [0, 0, 0],
@@ -197,8 +200,9 @@ class DriverStreamingTest(DriverCase):
         slot = [o["slot"] for o in frames[-1]["objects"] if o["name"] == "obstacle"][0]
         an = Analysis(model, {slot: obj}, Urdf(scenario_urdf()))
         worst, tracking, held = math.inf, [], 0
+        bad = [(s["time"], s["robot"]["fault"], s["robot"]["tracking_error"]) for s in frames if s["robot"]["fault"]]
+        self.assertEqual(bad[:3], [], "robot faults while streaming (time, cause, tracking error)")
         for s in frames:
-            self.assertTrue(s["robot"]["measured"] or s["robot"]["fault"] is None)
             m = min(an.margins(s["capsules"]), default=(math.inf, None))
             worst = min(worst, m[0])
             tracking.append(s["robot"]["tracking_error"])

@@ -391,6 +391,11 @@ void ControlLoop::measureRobot(Clock::time_point now) {
       controller_->setMeasuredConfiguration(q_measured_);
       last_valid_measurement_ = now;
     }
+    last_usable_ = usable;
+  } else if (last_usable_) {
+    // No new measurement this tick (a dropped or late packet): the controller works from the
+    // last one again instead of integrating its own command ahead of the robot.
+    controller_->setMeasuredConfiguration(q_measured_);
   }
   const double age = toSeconds(now - last_valid_measurement_);
   const char* own = robot_->measurementFault();

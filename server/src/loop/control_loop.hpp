@@ -178,6 +178,7 @@ class ControlLoop {
   const char* measurement_cause_ = nullptr;  // the last measurement's, nullptr: good
   bool measured_ = false, have_command_ = false;
   Clock::time_point last_valid_measurement_{};
+  bool last_usable_ = false;  // the last measurement reached the controller
   std::vector<nlohmann::json> robot_events_;  // the backend's, taken each tick
 
   // Control-thread state.
