@@ -205,7 +205,8 @@ class DriverStreamingTest(DriverCase):
         for s in frames:
             m = min(an.margins(s["capsules"]), default=(math.inf, None))
             worst = min(worst, m[0])
-            tracking.append(s["robot"]["tracking_error"])
+            if s["robot"]["tracking_error"] is not None:
+                tracking.append(s["robot"]["tracking_error"])
             held += 1 if s["held"] else 0
         tracking.sort()
         p99 = tracking[int(0.99 * (len(tracking) - 1))]
