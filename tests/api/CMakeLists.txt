@@ -48,3 +48,5 @@ capstack_api_tests(SCRIPT test_meshes.py PREFIX Meshes TIMEOUT 120 GROUPS Bundle
 # Bring your own robot: capstack-init and capstack-server --urdf on the shipped Panda and UR5
 # (../shared; skipped when absent) and on the bundled robot.
 capstack_api_tests(SCRIPT test_robots.py PREFIX Robots TIMEOUT 120 GROUPS Panda Ur5 Bundled)
+# The driver backend with the reference driver clients/driver.py (docs/driver.md).
+capstack_api_tests(SCRIPT test_driver.py PREFIX Driver TIMEOUT 120 GROUPS Handshake Streaming Silence BadFrames)

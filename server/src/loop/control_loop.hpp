@@ -66,6 +66,9 @@ struct LoopOptions {
   Recorder* recorder = nullptr;  // --record: accepted input-stream commands go here
   MeasurementLimits measurement;  // a measuring backend's bounds (robot.tracking_limit, ...)
   GripperSetup grippers;          // the scenario's grippers section (the gripper command)
+  // A measuring backend without a valid measurement for longer than this holds the robot
+  // (robot fault measurement_stale) [s]: robot.measurement_timeout, --measurement-timeout.
+  double measurement_timeout = 0.05;
 };
 
 class ControlLoop {
@@ -145,7 +148,8 @@ class ControlLoop {
   void lapse(const char* reason);
   void renew(Clock::time_point now);
   void holdTargets();
-  void measureRobot();
+  void measureRobot(Clock::time_point now);
+  void robotFault(const char* cause, const nlohmann::json& joint, const nlohmann::json& value);
   void fillSnapshot(Snapshot& s, double jitter);
   void sizeSnapshot(Snapshot& s);
   void rebuildModelDocument();
@@ -190,6 +194,9 @@ class ControlLoop {
   const char* robot_fault_ = nullptr;
   const char* measurement_cause_ = nullptr;  // the last measurement's, nullptr: good
   bool measured_ = false, have_command_ = false;
+  Clock::time_point last_valid_measurement_{};
+  bool last_usable_ = false;  // the last measurement reached the controller
+  std::vector<nlohmann::json> robot_events_;  // the backend's, taken each tick
 
   // Control-thread state.
   std::uint64_t operator_ = 0;

@@ -31,6 +31,7 @@ namespace capstack::server {
 class Session;
 class MarkerWorker;
 struct StreamFrame;
+class DriverLink;
 
 class Hub {
  public:
@@ -57,6 +58,9 @@ class Hub {
   // Camera images go here; null when the scenario has no perception.
   void setMarkers(MarkerWorker* worker) { markers_ = worker; }
   MarkerWorker* markers() const { return markers_; }
+  // The driver backend's link (docs/driver.md); null with another backend.
+  void setDriver(std::shared_ptr<DriverLink> link) { driver_ = std::move(link); }
+  const std::shared_ptr<DriverLink>& driver() const { return driver_; }
 
   // Foxglove sessions: which channels (bit t: Topic t) some session subscribes to, kept as a
   // count per channel so that the publisher encodes only those, without asking every session.
@@ -90,6 +94,7 @@ class Hub {
   std::thread publisher_;
   std::atomic<bool> stop_{false}, shutting_down_{false};
   MarkerWorker* markers_ = nullptr;
+  std::shared_ptr<DriverLink> driver_;
 };
 
 }  // namespace capstack::server
