@@ -43,7 +43,7 @@ class DriverSession : public Session, public std::enable_shared_from_this<Driver
   void deliver(SharedText /*message*/) override {}  // the driver gets no operator events
   void shutdown() override;
   bool wantsEvents() const override { return false; }
-  void offer(PublishedFrame& /*frame*/) override {}
+  void offer(const SharedFrame& /*frame*/) override {}  // nor state frames
 
  private:
   void onAccept(boost::beast::error_code ec);
