@@ -158,7 +158,7 @@ int main(int argc, char** argv) {
     if (options.measurement_timeout > 0.0) backend.measurement_timeout = options.measurement_timeout;
     std::unique_ptr<Robot> robot = makeRobot(backend_name, backend, *controller, 1.0 / options.rate);
     lo.measurement = backend.limits;
-    lo.grippers = loadGripperSetup(scenario);
+    lo.grippers = options.urdf.empty() ? loadGripperSetup(scenario) : GripperSetup{};  // a generated scenario has none
     for (const auto& g : lo.grippers)
       std::printf("  gripper of '%s': %zu joint%s through posture task '%s'\n", g.hand.c_str(), g.joints.size(),
                   g.joints.size() == 1 ? "" : "s", g.posture.c_str());
