@@ -45,7 +45,7 @@ TEST(DriverProtocol, HelloRoundTripAndTheDocumentedBytes) {
   EXPECT_EQ(back.joints, h.joints);
   // Truncated and padded hellos are refused with their reason.
   auto cut = out;
-  cut.resize(cut.size() - 1);
+  cut.pop_back();
   const auto cut_length = static_cast<std::uint32_t>(cut.size());
   std::memcpy(cut.data() + 8, &cut_length, 4);
   EXPECT_STREQ(driver::parseHello(view(cut), back), "truncated");
