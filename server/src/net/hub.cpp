@@ -93,6 +93,9 @@ void Hub::stopPublisher() {
   stop_ = true;
   loop_.poke();
   if (publisher_.joinable()) publisher_.join();
+  // The lanes are strands of the io_context, which the hub outlives: let them go with it (a job
+  // still queued keeps its strand alive until the context destroys it).
+  lanes_.clear();
 }
 
 void Hub::closeAll() {
