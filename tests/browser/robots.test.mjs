@@ -6,30 +6,17 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
-import os from 'node:os';
 import path from 'node:path';
 import { openDashboard, until, root, artifacts } from './server.mjs';
 
 const ERD = path.resolve(root, '../shared/models/example-robot-data');
 const skip = fs.existsSync(ERD) ? false : `${ERD} is absent (../shared test data)`;
 
-// The skeleton section maps the retargeting onto the robot's links (the default names the bundled robot's).
-const SKELETON = {
-  'ur5_robot.urdf': ['base_link', 'ee_link', ['shoulder_link', 'forearm_link', 'wrist_3_link']],
-  'panda.urdf': ['panda_link0', 'panda_hand', ['panda_link1', 'panda_link4', 'panda_link7']],
-};
-
-function scenario(urdf) {
-  const file = path.join(fs.mkdtempSync(path.join(os.tmpdir(), 'capstack-robot-')), 'scenario.json');
-  const [torso, head, [shoulder, elbow, wrist]] = SKELETON[path.basename(urdf)];
-  const side = { shoulder, elbow, wrist };
-  fs.writeFileSync(file, JSON.stringify({
-    format: 'capstack.scenario/1', name: path.basename(urdf).split('.')[0],
-    robot: { urdf: path.join(ERD, 'robots', urdf), packages: { 'example-robot-data': ERD } },
-    skeleton: { links: { torso, head, left: side, right: side } },
-    stack: [[{ name: 'joint_limits', type: 'joint_limits' }], [{ name: 'collision', type: 'collision' }]],
-  }));
-  return file;
+// Started as a user would on their own robot: capstack-server --urdf (the scenario capstack-init
+// writes, generated in memory: fitted capsules, the SRDF's disabled pairs, no skeleton section).
+function urdfServer(urdf, srdf) {
+  return ['--urdf', path.join(ERD, 'robots', urdf), '--srdf', path.join(ERD, 'robots', srdf),
+    '--package', `example-robot-data=${ERD}`];
 }
 
 async function loaded(page) {
@@ -46,7 +33,7 @@ async function shoot(page, name) {
 }
 
 test('the UR5: COLLADA visual meshes drawn, capsules as an overlay that toggles and persists', { skip, timeout: 90000 }, async () => {
-  const s = await openDashboard({ server: { extra: ['--scenario', scenario('ur_description/urdf/ur5_robot.urdf')] } });
+  const s = await openDashboard({ server: { extra: urdfServer('ur_description/urdf/ur5_robot.urdf', 'ur_description/srdf/ur5.srdf') } });
   try {
     const { page } = s;
     const m = await loaded(page);
@@ -83,7 +70,7 @@ test('the UR5: COLLADA visual meshes drawn, capsules as an overlay that toggles 
 });
 
 test('the Panda: links whose visual meshes are missing are drawn from their collision meshes', { skip, timeout: 90000 }, async () => {
-  const s = await openDashboard({ server: { extra: ['--scenario', scenario('panda_description/urdf/panda.urdf')] } });
+  const s = await openDashboard({ server: { extra: urdfServer('panda_description/urdf/panda.urdf', 'panda_description/srdf/panda.srdf') } });
   try {
     const { page } = s;
     const m = await loaded(page);

@@ -21,8 +21,9 @@ export function serverBinary() {
  *  dashboard's folder (web/ by default). */
 export function startServer({ port = 0, extra = [], webRoot = path.join(root, 'web') } = {}) {
   const bin = serverBinary();
-  const args = ['--port', String(port), '--bind', '127.0.0.1', '--web-root', webRoot,
-    '--scenario', path.join(root, 'models/reemh/scenario.json'), ...extra];
+  // The bundled scenario unless the test starts the server on a URDF of its own (--urdf).
+  const scenario = extra.includes('--urdf') ? [] : ['--scenario', path.join(root, 'models/reemh/scenario.json')];
+  const args = ['--port', String(port), '--bind', '127.0.0.1', '--web-root', webRoot, ...scenario, ...extra];
   const proc = spawn(bin, args, { cwd: root, stdio: ['ignore', 'pipe', 'pipe'] });
   let out = '';
   return new Promise((resolve, reject) => {
