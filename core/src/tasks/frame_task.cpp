@@ -1,6 +1,5 @@
 #include "capstack/tasks/frame_task.hpp"
 
-#include <cmath>
 #include <stdexcept>
 
 namespace capstack::tasks {
@@ -51,12 +50,11 @@ void FrameTask::holdCurrent(const kinematics::KinematicsData& kin) {
 }
 
 bool FrameTask::setStall(const StallSettings& linear, const StallSettings& angular) {
-  auto valid = [](const StallSettings& s) { return std::isfinite(s.speed) && s.speed >= 0.0 && std::isfinite(s.time) && s.time > 0.0; };
-  if (!valid(linear) || !valid(angular)) return false;
+  if (!linear.valid() || !angular.valid()) return false;
   stall_linear_ = linear;
   stall_angular_ = angular;
-  if (linear.speed == 0.0) hold_linear_.reset();
-  if (angular.speed == 0.0) hold_angular_.reset();
+  if (!linear.on()) hold_linear_.reset();
+  if (!angular.on()) hold_angular_.reset();
   return true;
 }
 
@@ -71,15 +69,14 @@ void FrameTask::prepare(TaskContext& ctx) {
   }
   if (!seen_) X_WF_prev_ = X_WF_, p_target_prev_ = p_target_, R_target_prev_ = R_target_, seen_ = true;
   const bool commanding = ctx.qdot.squaredNorm() > 0.0;
-  const Eigen::Vector3d moved = X_WF_.translation() - X_WF_prev_.translation();
-  const Eigen::Vector3d turned = rotationLog(X_WF_.linear() * X_WF_prev_.linear().transpose());
   e_pos_ = e_pos;
   e_rot_ = e_rot;
-  if (mode_ != Mode::Orientation)
-    hold_linear_.update(e_pos, moved, (p_target_ - p_target_prev_).norm(), gain_, commanding, ctx.dt, stall_linear_, e_pos_);
-  if (mode_ != Mode::Position)
-    hold_angular_.update(e_rot, turned, R_target_.angularDistance(R_target_prev_), gain_, commanding, ctx.dt, stall_angular_,
-                         e_rot_);
+  if (mode_ != Mode::Orientation && stall_linear_.on())
+    hold_linear_.update(e_pos, X_WF_.translation() - X_WF_prev_.translation(), (p_target_ - p_target_prev_).norm(), gain_,
+                        commanding, ctx.dt, stall_linear_, e_pos_);
+  if (mode_ != Mode::Position && stall_angular_.on())
+    hold_angular_.update(e_rot, rotationLog(X_WF_.linear() * X_WF_prev_.linear().transpose()),
+                         R_target_.angularDistance(R_target_prev_), gain_, commanding, ctx.dt, stall_angular_, e_rot_);
   X_WF_prev_ = X_WF_;
   p_target_prev_ = p_target_;
   R_target_prev_ = R_target_;

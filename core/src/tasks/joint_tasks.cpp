@@ -53,9 +53,9 @@ PostureTask::PostureTask(std::string name, const model::RobotModel& model)
 }
 
 bool PostureTask::setStall(const StallSettings& s) {
-  if (!(std::isfinite(s.speed) && s.speed >= 0.0 && std::isfinite(s.time) && s.time > 0.0)) return false;
+  if (!s.valid()) return false;
   stall_ = s;
-  if (s.speed == 0.0) hold_.reset();
+  if (!s.on()) hold_.reset();
   return true;
 }
 
@@ -75,9 +75,13 @@ void PostureTask::prepare(TaskContext& ctx) {
   e_ = weights_.cwiseProduct(q_ref_ - ctx.q);
   error_ = e_.norm();
   if (!seen_) q_prev_ = ctx.q, seen_ = true;
-  moved_ = weights_.cwiseProduct(ctx.q - q_prev_);
+  if (stall_.on()) {
+    moved_ = weights_.cwiseProduct(ctx.q - q_prev_);
+    hold_.update(e_, moved_, moved_.norm(), gain_, ctx.qdot.squaredNorm() > 0.0, ctx.dt, stall_, e_ref_);
+  } else {
+    e_ref_ = e_;
+  }
   q_prev_ = ctx.q;
-  hold_.update(e_, moved_, moved_.norm(), gain_, ctx.qdot.squaredNorm() > 0.0, ctx.dt, stall_, e_ref_);
 }
 
 int PostureTask::addRows(TaskContext& /*ctx*/, solver::Level& level) {

@@ -19,11 +19,15 @@
 
 #include <Eigen/Core>
 
+#include <cmath>
+
 namespace capstack::tasks {
 
 struct StallSettings {
   double speed = 0.0;  // moving towards the reference slower than this counts as stalled [m/s or rad/s]; 0 = never
   double time = 0.05;  // for this long [s]
+  bool valid() const { return std::isfinite(speed) && speed >= 0.0 && std::isfinite(time) && time > 0.0; }
+  bool on() const { return speed > 0.0; }
 };
 
 class StallHold {
