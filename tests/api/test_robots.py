@@ -35,28 +35,6 @@ LIMIT_TOLERANCE = 1e-6    # rad or m, beyond the 9-digit rounding of the frames
 DRIVE_SECONDS = 3.0
 
 
-class UrdfServer(Server):
-    """capstack-server with the given arguments (no --scenario)."""
-
-    def __init__(self, *args):  # noqa: super().__init__ would add --scenario
-        self.proc = subprocess.Popen([SERVER, "--port", "0", *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        self.log = []
-        self.port = None
-        deadline = time.time() + 60
-        while time.time() < deadline:
-            line = self.proc.stdout.readline()
-            if not line:
-                break
-            self.log.append(line)
-            m = re.search(r"listening on http://127\.0\.0\.1:(\d+)/", line)
-            if m:
-                self.port = int(m.group(1))
-                break
-        if self.port is None:
-            self.proc.kill()
-            raise RuntimeError("server did not start:\n" + "".join(self.log) + self.proc.stdout.read())
-
-
 class Recorder(Client):
     def __init__(self, ws):
         super().__init__(ws)
@@ -98,7 +76,7 @@ class RobotCase(unittest.TestCase):
         self.assertEqual(os.path.normpath(os.path.join(self.tmp.name, pkg)), ERD)
 
         # capstack-server --urdf on the same inputs: the same stack, from memory.
-        server = UrdfServer("--urdf", os.path.join(ERD, self.urdf), "--srdf", os.path.join(ERD, self.srdf),
+        server = Server("--urdf", os.path.join(ERD, self.urdf), "--srdf", os.path.join(ERD, self.srdf),
                             "--package", f"example-robot-data={ERD}", "--stream-rate", str(STREAM_RATE), "--lease-timeout", "1.0")
         try:
             log = "".join(server.log)
@@ -189,7 +167,7 @@ class RobotsBundledTest(unittest.TestCase):
 
     def test_urdf_bundled(self):
         urdf = os.path.join(ROOT, "models", "reemh", "reemh.urdf")
-        server = UrdfServer("--urdf", urdf, "--srdf", os.path.join(ROOT, "models", "reemh", "reemh.srdf"),
+        server = Server("--urdf", urdf, "--srdf", os.path.join(ROOT, "models", "reemh", "reemh.srdf"),
                             "--capsules", os.path.join(ROOT, "models", "reemh", "capsules.json"))
         try:
             model = json.loads(server.get("/api/model")[2])

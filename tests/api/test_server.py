@@ -25,7 +25,9 @@ SCENARIO = os.path.join(ROOT, "models", "reemh", "scenario.json")
 
 class Server:
     def __init__(self, *args):
-        self.proc = subprocess.Popen([SERVER, "--port", "0", "--scenario", SCENARIO, *args],
+        # The bundled scenario unless the test starts the server on a URDF of its own.
+        scenario = [] if "--urdf" in args else ["--scenario", SCENARIO]
+        self.proc = subprocess.Popen([SERVER, "--port", "0", *scenario, *args],
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.log = []
         deadline = time.time() + 60
