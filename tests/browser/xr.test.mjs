@@ -411,8 +411,18 @@ const qangle = (a, b) => 2 * Math.acos(Math.min(1, Math.abs(a[0] * b[0] + a[1] *
 
 test('a pose task: rotating the controller with the grip held rotates the hand target by the same relative rotation', async () => {
   // The e-stop is released on the desktop page, its Release button (never from the headset).
-  await page.evaluate(() => document.getElementById('btn-release').click());
-  await until(async () => !(await state()).estop, 'the e-stop released from the desktop page');
+  // The button is the operator's and enabled by the state frame that reports the e-stop: click it
+  // once it is (a click on a disabled button does nothing); if the page's lease lapsed meanwhile
+  // (a slow machine), the page takes the role back first, as an operator on the desktop would.
+  await until(async () => {
+    if (!(await state()).estop) return true;
+    await page.evaluate(() => {
+      const b = document.getElementById('btn-release'), op = document.getElementById('btn-operator');
+      if (!b.disabled) b.click();
+      else if (op.title.startsWith('Take')) op.click();
+    });
+    return false;
+  }, 'the e-stop released from the desktop page', 30000, 200);
   // The right wrist's position task replaced by a pose task at its level, by a client of its own
   // while the page gives the role back.
   const model = await page.evaluate(() => fetch('/api/model').then((r) => r.json()));
